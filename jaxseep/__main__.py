@@ -1,0 +1,5 @@
+import sys
+
+from jaxseep.cli import main
+
+sys.exit(main())

@@ -1,0 +1,62 @@
+"""``jaxseep max-force``: the maximum seepage force of the three-particle problem."""
+
+from __future__ import annotations
+
+from jaxseep.cli import positive_float, print_json
+
+_KEYS = ("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta")
+_UNITS = {"force": "force", "f_mp": "force", "f_resist": "force", "y": "length",
+          "a_mp": "length", "a_mm": "length", "cos_beta": ""}
+
+
+def add_params_arguments(parser) -> None:
+    """``--kmp --kmm --rm --rp --law``, shared by every analytic subcommand."""
+    parser.add_argument("--kmp", type=positive_float("kmp"), required=True,
+                        help="probe-membrane contact stiffness [force/length^2], e.g. 1e5 (N/m^2)")
+    parser.add_argument("--kmm", type=positive_float("kmm"), required=True,
+                        help="membrane tensile stiffness [force/length^2], e.g. 1e5 (N/m^2)")
+    parser.add_argument("--rm", type=positive_float("rm"), required=True,
+                        help="membrane particle radius [length], e.g. 1e-6 (m)")
+    parser.add_argument("--rp", type=positive_float("rp"), required=True,
+                        help="probe particle radius [length], e.g. 1e-6 (m)")
+    parser.add_argument("--law", default="linear", choices=("linear", "hertz"),
+                        help="contact law: linear (15) or hertz (17) (default: linear)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def params_from_args(args):
+    from jaxseep.analytic import Params
+
+    return Params(kmp=args.kmp, kmm=args.kmm, rm=args.rm, rp=args.rp)
+
+
+def _max_force(args) -> int:
+    from jaxseep import analytic
+
+    result = analytic.max_seepage(params_from_args(args), args.law)
+    if not bool(result.converged):
+        raise ValueError("the solver did not converge for these parameters")
+    values = {key: float(getattr(result, key)) for key in _KEYS}
+    if args.json:
+        print_json(values)
+        return 0
+    print(f"maximum seepage force ({args.law} contact law), in the units of the inputs:")
+    print(f"  max Fseep  = {values['force']:.10g}   a constant push above this makes the probe seep")
+    print(f"  Y          = {values['y']:.10g}   probe height at the maximum")
+    print(f"  a_mp       = {values['a_mp']:.10g}   probe-membrane overlap")
+    print(f"  a_mm       = {values['a_mm']:.10g}   half the opening of the membrane gap")
+    print(f"  Fmp        = {values['f_mp']:.10g}   probe-membrane contact force")
+    print(f"  Fresist    = {values['f_resist']:.10g}   force resisting the opening")
+    print(f"  cos(beta)  = {values['cos_beta']:.10g}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "max-force",
+        help="maximum seepage force of the three-particle problem",
+        description="Maximum seepage force of the three-particle problem (SPEC §1) and the "
+        "configuration at the maximum, in the units given.",
+    )
+    add_params_arguments(p)
+    p.set_defaults(func=_max_force)

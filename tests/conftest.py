@@ -1,0 +1,18 @@
+"""Shared fixtures. The suite runs in float64 (as the CLI does); float32 tests pass float32 arrays."""
+
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def rng():
+    import numpy as np
+
+    return np.random.default_rng(20261212)
