@@ -48,59 +48,65 @@ def _to_physical(params, b: eq.Branch, extra_axes: int = 0) -> SeepageCurve:
     )
 
 
-@functools.partial(jax.jit, static_argnames=("law",))
-def _seepage_curve(params, a_mp, law):
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _seepage_curve(params, a_mp, law, pore):
     k, r, valid = nondimensional(params)
     length, _, _ = scales(params)
     a = jnp.asarray(a_mp, float_dtype(params)) / length
-    b = eq.branch(law, k, r, a)
+    b = eq.branch(law, k, r, a, pore)
     b = eq.Branch(*(jnp.where(valid, x, jnp.nan) for x in b))
     return _to_physical(params, b)
 
 
-def seepage_curve(params: Params, a_mp, law="linear") -> SeepageCurve:
+def seepage_curve(params: Params, a_mp, law="linear", *, pore=2) -> SeepageCurve:
     """Equilibrium at given overlaps ``a_mp`` [length], (8)–(10); ``a_mp`` broadcasts with ``params``.
 
     Past the end of the branch (:func:`branch_end`) ``y`` and ``f_seep`` are 0 by construction.
     """
     law = check_law(law)
+    pore = eq.get_pore(pore)
     check_params(params)
-    return _seepage_curve(params, a_mp, law)
+    return _seepage_curve(params, a_mp, law, pore)
 
 
-@functools.partial(jax.jit, static_argnames=("law", "num"))
-def _sample_branch(params, law: PowerLaw, num: int):
+@functools.partial(jax.jit, static_argnames=("law", "num", "pore"))
+def _sample_branch(params, law: PowerLaw, num: int, pore):
     k, r, valid = nondimensional(params)
-    a_end, converged = _branch_end(params, law)
+    a_end, converged = _branch_end(params, law, pore)
     t = jnp.linspace(0.0, 1.0, num, dtype=k.dtype)
     spacing = jnp.sin(0.5 * jnp.pi * t) ** 2  # dense at both ends: Y ~ sqrt near the end
     a = a_end[..., None] * spacing
-    b = eq.branch(law, k[..., None], r[..., None], a)
+    b = eq.branch(law, k[..., None], r[..., None], a, pore)
     ok = (valid & converged)[..., None]
     b = eq.Branch(*(jnp.where(ok, x, jnp.nan) for x in b))
     return _to_physical(params, b, extra_axes=1), converged
 
 
-def sample_branch(params: Params, law="linear", num: int = 256) -> SeepageCurve:
+def sample_branch(params: Params, law="linear", num: int = 256, *, pore=2) -> SeepageCurve:
     """The whole branch, from first contact (``Y = Yc``, ``a_mp = 0``) to ``Y = 0``, for plots.
 
     Returns a :class:`SeepageCurve` whose fields have shape ``params_shape + (num,)``.
     """
     law = check_law(law)
+    pore = eq.get_pore(pore)
     check_params(params)
-    if not (isinstance(num, int) and num >= 2):
+    if isinstance(num, bool) or not (isinstance(num, int) and num >= 2):
         raise ValueError(f"num: must be an integer >= 2, got {num!r}")
-    curve, converged = _sample_branch(params, law, num)
+    curve, converged = _sample_branch(params, law, num, pore)
     _warn_unconverged(converged, "sample_branch")
     return curve
 
 
-def first_contact_height(params: Params):
-    """``Yc = sqrt(Rp (2 Rm + Rp))`` [length], (2): where the probe first touches both."""
+def first_contact_height(params: Params, *, pore=2):
+    """``Yc = sqrt(Rp (2 Rm + Rp))`` [length], (2): where the probe first touches both.
+
+    For a pore of ``n`` particles, ``Yc = sqrt((Rm + Rp)^2 - r0^2)``, 0 if the probe passes.
+    """
+    pore = eq.get_pore(pore)
     check_params(params)
     _, r, valid = nondimensional(params)
     length, _, _ = scales(params)
-    return jnp.where(valid, eq.y_contact(r) * length, jnp.nan)
+    return jnp.where(valid, eq.y_contact(r, pore) * length, jnp.nan)
 
 
 def rigid_contact_curve(params: Params, y):

@@ -18,8 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.analytic import _equilibrium as eq
-from jaxseep.analytic._params import Params, check_law, check_params, nondimensional, scales
-from jaxseep.analytic._solve import _branch_end, _max_seepage, _warn_unconverged
+from jaxseep.analytic._equilibrium import PAIR, Pore, get_pore
+from jaxseep.analytic._params import Params, check_law, check_params, scales
+from jaxseep.analytic._solve import _branch_end, _max_seepage, _reduced, _warn_unconverged
 from jaxseep.contact import HERTZ, LINEAR, PowerLaw
 
 QUADRATURE_NODES = 48
@@ -31,40 +32,38 @@ def _gauss_legendre(n: int):
     return 0.5 * (x + 1.0), 0.5 * w
 
 
-def _y_squared(law, k, r, a):
-    f = eq.contact_force(law, k, r, a)
-    length = 1.0 + r - a
-    um1 = r - a - f
-    u = 1.0 + um1
-    return length * length * um1 * (u + 1.0) / (u * u)
+def _y_squared(law, k, r, a, pore):
+    b = eq.branch(law, k, r, a, pore)
+    return b.y * b.y
 
 
-@functools.partial(jax.jit, static_argnames=("law",))
-def _seepage_energy(params: Params, law: PowerLaw):
-    k, r, valid = nondimensional(params)
-    a_end, converged = _branch_end(params, law)
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _seepage_energy(params: Params, law: PowerLaw, pore: Pore = PAIR):
+    k, r, valid, passes = _reduced(params, pore)
+    a_end, converged = _branch_end(params, law, pore)
     t, w = _gauss_legendre(QUADRATURE_NODES)
     t = jnp.asarray(t, k.dtype)
     w = jnp.asarray(w, k.dtype)
     kk, rr, ae = k[..., None], r[..., None], a_end[..., None]
     a = ae * t * t
-    y2, dy2 = jax.jvp(lambda x: _y_squared(law, kk, rr, x), (a,), (jnp.ones_like(a),))
+    _, dy2 = jax.jvp(lambda x: _y_squared(law, kk, rr, x, pore), (a,), (jnp.ones_like(a),))
     f = eq.contact_force(law, kk, rr, a)
-    integrand = (f / (1.0 + rr - a)) * (-dy2) * (2.0 * ae * t)
-    energy = jnp.sum(w * integrand, axis=-1)
+    integrand = (0.5 * pore.n * f / (1.0 + rr - a)) * (-dy2) * (2.0 * ae * t)
+    energy = jnp.where(passes, 0.0, jnp.sum(w * integrand, axis=-1))
     _, _, escale = scales(params)
     ok = valid & converged
     return jnp.where(ok, energy * escale, jnp.nan), ok
 
 
-def seepage_energy(params: Params, law="linear"):
+def seepage_energy(params: Params, law="linear", *, pore=2):
     """Energy needed to push the probe through the membrane, ``∫_0^Yc Fseep dY`` [force x length].
 
     Relevant for fast (inertial) probes; the maximum force for slow ones (SPEC §1).
     """
     law = check_law(law)
+    pore = get_pore(pore)
     check_params(params)
-    energy, ok = _seepage_energy(params, law)
+    energy, ok = _seepage_energy(params, law, pore)
     _warn_unconverged(ok, "seepage_energy")
     return energy
 

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxseep.analytic import _closed, _equilibrium as eq
+from jaxseep.analytic._equilibrium import PAIR, Pore, get_pore
 from jaxseep.analytic._params import Params, check_law, check_params, nondimensional, scales
 from jaxseep.analytic._root import implicit_root
 from jaxseep.contact import LINEAR, PowerLaw
@@ -74,28 +75,31 @@ def _warn_unconverged(converged, what):
 
 
 @functools.lru_cache(maxsize=None)
-def _kernels(law: PowerLaw):
-    """Residuals and brackets of the two root problems, built once per (hashable) law."""
+def _kernels(law: PowerLaw, pore: Pore):
+    """Residuals and brackets of the two root problems, built once per (hashable) law and pore."""
 
     def upper(k, r):
-        return jnp.minimum(r, law.overlap(k, eq.reduced_radius(r), r))
+        d = eq.clearance(pore, r)
+        return jnp.minimum(d, law.overlap(k, eq.reduced_radius(r), pore.rho * d))
 
     def stationarity(a, k, r):
-        return eq.stationarity(law, a, k, r)
+        return eq.stationarity(law, a, k, r, pore)
 
     def stationarity_bracket(k, r):
-        a_membrane = r - _closed.rigid_membrane_v(law, r)
-        a_contact = law.overlap(k, eq.reduced_radius(r), r - _closed.cbrt_r_minus_one(r))
+        d = eq.clearance(pore, r)
+        a_membrane = d - pore.r0 * _closed.rigid_membrane_v(law, r, pore)
+        f_contact = pore.rho * (d - pore.r0 * _closed.cbrt_u0_minus_one(r, pore))
+        a_contact = law.overlap(k, eq.reduced_radius(r), f_contact)
         guess = a_membrane * a_contact / (a_membrane + a_contact)  # exact for the linear law
         return jnp.zeros_like(k), upper(k, r), guess
 
     def end(a, k, r):
-        return eq.branch_end_residual(law, a, k, r)
+        return eq.branch_end_residual(law, a, k, r, pore)
 
     def end_bracket(k, r):
-        hi = upper(k, r)
-        a1 = law.overlap(k, eq.reduced_radius(r), r)
-        return jnp.zeros_like(k), hi, r * a1 / (r + a1)  # exact for the linear law
+        d = eq.clearance(pore, r)
+        a1 = law.overlap(k, eq.reduced_radius(r), pore.rho * d)
+        return jnp.zeros_like(k), upper(k, r), d * a1 / (d + a1)  # exact for the linear law
 
     return stationarity, stationarity_bracket, end, end_bracket
 
@@ -104,32 +108,43 @@ def _nan_where_invalid(ok, *values):
     return tuple(jnp.where(ok, v, jnp.nan) for v in values)
 
 
-@functools.partial(jax.jit, static_argnames=("law", "method"))
-def _max_seepage(params: Params, law: PowerLaw, method: str) -> MaxSeepage:
+def _reduced(params: Params, pore: Pore):
+    """``(k, r, valid, passes)``, with ``r`` made harmless where the probe passes untouched."""
     k, r, valid = nondimensional(params)
+    passes = eq.clearance(pore, r) <= 0  # Rp <= r0 - Rm: no contact, no resistance
+    return k, jnp.where(passes, pore.r0, r), valid, passes
+
+
+def _zero_where(passes, *values):
+    return tuple(jnp.where(passes, jnp.zeros_like(v), v) for v in values)
+
+
+@functools.partial(jax.jit, static_argnames=("law", "method", "pore"))
+def _max_seepage(params: Params, law: PowerLaw, method: str, pore: Pore = PAIR) -> MaxSeepage:
+    k, r, valid, passes = _reduced(params, pore)
     if law == LINEAR and method in ("auto", "closed"):
-        a = _closed.linear_argmax(k, r)
+        a = _closed.linear_argmax(k, r, pore)
         converged = valid
     else:
-        residual, bracket, _, _ = _kernels(law)
+        residual, bracket, _, _ = _kernels(law, pore)
         a, converged, _ = implicit_root(residual, bracket, k, r)
-        converged = converged & valid
-    b = eq.branch(law, k, r, a)
+        converged = (converged | passes) & valid
+    b = eq.branch(law, k, r, a, pore)
     length, force, _ = scales(params)
-    out = _nan_where_invalid(
-        converged,
+    out = _zero_where(
+        passes,
         b.f_seep * force,
         b.y * length,
         b.a * length,
         b.a_mm * length,
         b.f_mp * force,
         b.f_resist * force,
-        b.cos_beta,
     )
-    return MaxSeepage(*out, converged=converged)
+    cos_beta = jnp.where(passes, 1.0, b.cos_beta)
+    return MaxSeepage(*_nan_where_invalid(converged, *out, cos_beta), converged=converged)
 
 
-def max_seepage(params: Params, law="linear", *, method: str = "auto") -> MaxSeepage:
+def max_seepage(params: Params, law="linear", *, method: str = "auto", pore=2) -> MaxSeepage:
     """Maximum seepage force of the three-particle problem and the configuration there, SPEC §1.
 
     The maximum of ``Fseep(a_mp)`` along the branch (8)–(10) is the root of ``dFseep/da_mp``
@@ -142,6 +157,9 @@ def max_seepage(params: Params, law="linear", *, method: str = "auto") -> MaxSee
         params: :class:`Params`; leaves broadcast together, any consistent units.
         law: ``"linear"`` (15), ``"hertz"`` (17) or a :class:`jaxseep.contact.PowerLaw`.
         method: ``"auto"``, ``"closed"`` (linear law only) or ``"newton"``.
+        pore: number of membrane particles around the gap: 2 is the paper's 2D problem; ``n >= 3``
+            a 3D pore, a ring of ``n`` particles (a triangle in a triangulated membrane). A probe
+            with ``Rp <= Rm (1/sin(pi/n) - 1)`` passes such a pore untouched: force 0.
 
     Returns:
         :class:`MaxSeepage`, each field of the broadcast shape of ``params``.
@@ -152,84 +170,88 @@ def max_seepage(params: Params, law="linear", *, method: str = "auto") -> MaxSee
     """
     law = check_law(law)
     _check_method(method, law)
+    pore = get_pore(pore)
     check_params(params)
-    out = _max_seepage(params, law, method)
+    out = _max_seepage(params, law, method, pore)
     _warn_unconverged(out.converged, "max_seepage")
     return out
 
 
-@functools.partial(jax.jit, static_argnames=("law",))
-def _branch_end(params: Params, law: PowerLaw):
-    k, r, valid = nondimensional(params)
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _branch_end(params: Params, law: PowerLaw, pore: Pore = PAIR):
+    k, r, valid, passes = _reduced(params, pore)
     if law == LINEAR:
-        a = r / (1.0 + k * r / (1.0 + r))
+        d = eq.clearance(pore, r)
+        a = pore.rho * d / (pore.rho + k * r / (1.0 + r))
         converged = valid
     else:
-        _, _, residual, bracket = _kernels(law)
+        _, _, residual, bracket = _kernels(law, pore)
         a, converged, _ = implicit_root(residual, bracket, k, r)
-        converged = converged & valid
-    return a, converged
+        converged = (converged | passes) & valid
+    return jnp.where(passes, 0.0, a), converged
 
 
-def branch_end(params: Params, law="linear"):
-    """Overlap ``a_mp`` [length] at the end of the branch, where ``Y = 0`` (``Rp - a_mp = Fmp/(kmm Rm)``).
+def branch_end(params: Params, law="linear", *, pore=2):
+    """Overlap ``a_mp`` [length] at the end of the branch, where ``Y = 0``.
 
+    There ``Fmp(a_mp) = rho kmm Rm (Rm + Rp - r0 - a_mp)`` (``kmm Rm (Rp - a_mp)`` in 2D).
     Returns ``(a_mp, converged)``.
     """
     law = check_law(law)
+    pore = get_pore(pore)
     check_params(params)
-    a, converged = _branch_end(params, law)
+    a, converged = _branch_end(params, law, pore)
     length, _, _ = scales(params)
     _warn_unconverged(converged, "branch_end")
     return jnp.where(converged, a * length, jnp.nan), converged
 
 
-def _limit_result(values, converged):
+def _limit_result(values, converged, passes):
+    values = _zero_where(passes, *values[:-1]) + (jnp.where(passes, 1.0, values[-1]),)
     return MaxSeepage(*_nan_where_invalid(converged, *values), converged=converged)
 
 
-@jax.jit
-def _rigid_contact(params: Params) -> MaxSeepage:
-    _, r, valid = nondimensional(params)
-    force, y, a_mm, f_mp, cos_beta = _closed.rigid_contact_maximum(r)
+@functools.partial(jax.jit, static_argnames=("pore",))
+def _rigid_contact(params: Params, pore: Pore = PAIR) -> MaxSeepage:
+    _, r, valid, passes = _reduced(params, pore)
+    force, y, a_mm, f_mp, cos_beta = _closed.rigid_contact_maximum(r, pore)
     length, fscale, _ = scales(params)
     zero = jnp.zeros_like(force)
-    return _limit_result(
-        (force * fscale, y * length, zero, a_mm * length, f_mp * fscale, a_mm * fscale, cos_beta),
-        valid,
-    )
+    values = (force * fscale, y * length, zero, a_mm * length, f_mp * fscale,
+              f_mp * cos_beta * fscale, cos_beta)
+    return _limit_result(values, valid, passes)
 
 
-def max_seepage_rigid_contact(params: Params) -> MaxSeepage:
+def max_seepage_rigid_contact(params: Params, *, pore=2) -> MaxSeepage:
     """Limit ``kmp -> inf`` (rigid contact, ``a_mp = 0``), (13)–(14), at its maximum.
 
-    ``force = 2 kmm Rm^2 (R - R^(1/3)) sqrt(1 - R^(-2/3))`` with ``R = 1 + Rp/Rm``; an upper bound of
-    max Fseep for every contact law. ``params.kmp`` is not used (it must still be valid).
+    ``force = 2 kmm Rm^2 (R - R^(1/3)) sqrt(1 - R^(-2/3))`` with ``R = 1 + Rp/Rm`` (2D); an upper
+    bound of max Fseep for every contact law. ``params.kmp`` is not used (it must still be valid).
     """
+    pore = get_pore(pore)
     check_params(params)
-    return _rigid_contact(params)
+    return _rigid_contact(params, pore)
 
 
-@functools.partial(jax.jit, static_argnames=("law",))
-def _rigid_membrane(params: Params, law: PowerLaw) -> MaxSeepage:
-    _, r, valid = nondimensional(params)
-    force, y, a_mp, f_mp, f_resist, cos_beta = _closed.rigid_membrane_maximum(law, r)
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _rigid_membrane(params: Params, law: PowerLaw, pore: Pore = PAIR) -> MaxSeepage:
+    _, r, valid, passes = _reduced(params, pore)
+    force, y, a_mp, f_mp, f_resist, cos_beta = _closed.rigid_membrane_maximum(law, r, pore)
     dtype = force.dtype
     kmp, _, rm, _ = jnp.broadcast_arrays(*[jnp.asarray(p, dtype) for p in params])
     fscale = kmp * rm * rm
     zero = jnp.zeros_like(force)
-    return _limit_result(
-        (force * fscale, y * rm, a_mp * rm, zero, f_mp * fscale, f_resist * fscale, cos_beta),
-        valid,
-    )
+    values = (force * fscale, y * rm, a_mp * rm, zero, f_mp * fscale, f_resist * fscale, cos_beta)
+    return _limit_result(values, valid, passes)
 
 
-def max_seepage_rigid_membrane(params: Params, law="linear") -> MaxSeepage:
+def max_seepage_rigid_membrane(params: Params, law="linear", *, pore=2) -> MaxSeepage:
     """Limit ``kmm -> inf`` (immobile membrane particles, ``a_mm = 0``), (11)–(12), at its maximum.
 
     Scales with ``kmp Rm^2``; an upper bound of max Fseep for the same ``kmp``. ``params.kmm`` is
     not used (it must still be valid).
     """
     law = check_law(law)
+    pore = get_pore(pore)
     check_params(params)
-    return _rigid_membrane(params, law)
+    return _rigid_membrane(params, law, pore)
