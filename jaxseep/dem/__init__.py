@@ -1,0 +1,40 @@
+"""``jaxseep.dem``: a jittable, differentiable ``lax.scan`` DEM engine (SPEC §2).
+
+Pure functions over pytrees: a :class:`State` (per-axis coordinate arrays, radii, types, ...),
+a static, hashable :class:`Scene` (which force terms exist, the contact law, the integrator, the
+neighbour-list capacities) and traced :class:`Params` (stiffnesses, damping, speeds, dt).
+:func:`simulate` is the pure scan; :func:`run` drives it in compiled chunks with progress, early
+stop and neighbour-list reallocation. :func:`three_particle_seepage` measures the seepage force
+of SPEC §1 by simulation, to be compared with :func:`jaxseep.analytic.max_seepage`.
+
+Units: µm, s, nN (stiffnesses of laws (5), (15), (17) in nN/µm^2 = 1e3 N/m^2).
+"""
+
+from jaxseep.dem._state import (CYTOPLASM, MEMBRANE, State, broadcast_tree, cast_floats,
+                                make_state, stack_trees)
+from jaxseep.dem._neighbors import NeighborList, NeighborSpec, all_pairs
+from jaxseep.dem._neighbors import allocate as allocate_neighbors
+from jaxseep.dem._neighbors import build as build_neighbors
+from jaxseep.dem._scene import INTEGRATORS, TERMS, Params, Scene, make_scene
+from jaxseep.dem._forces import (applied_load, bond_forces, contact_forces, kinetic_energy,
+                                 masses, plate_force, plate_position, potential_energy,
+                                 total_force, wall_force, adhesion_force)
+from jaxseep.dem._integrate import (FLAG_NONFINITE, FLAG_OVERFLOW, FLAG_RUNAWAY, check_time_step,
+                                    critical_dt, initialize, step)
+from jaxseep.dem._driver import RunResult, SimulationError, run, simulate
+from jaxseep.dem._detect import HeldOrSeeped, ProbeSeeped, gap_signed_distance
+from jaxseep.dem.scenes import three_particle
+from jaxseep.dem._protocols import SeepageMeasurement, three_particle_seepage
+
+__all__ = [
+    "CYTOPLASM", "MEMBRANE", "State", "make_state", "stack_trees", "broadcast_tree", "cast_floats",
+    "NeighborSpec", "NeighborList", "all_pairs", "allocate_neighbors", "build_neighbors",
+    "Scene", "Params", "make_scene", "INTEGRATORS", "TERMS",
+    "masses", "contact_forces", "bond_forces", "wall_force", "plate_force", "adhesion_force",
+    "applied_load", "plate_position", "total_force", "potential_energy", "kinetic_energy",
+    "FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "initialize", "step", "critical_dt",
+    "check_time_step",
+    "SimulationError", "RunResult", "simulate", "run",
+    "gap_signed_distance", "ProbeSeeped", "HeldOrSeeped",
+    "three_particle", "three_particle_seepage", "SeepageMeasurement",
+]

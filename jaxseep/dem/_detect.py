@@ -1,0 +1,60 @@
+"""Seepage detection (SPEC §1-§2).
+
+A seepage event is the three-particle event of SPEC §1 at one membrane gap: for a cytoplasm
+particle ``p`` near the segment between ring neighbours ``i`` and ``i+1``, its signed distance
+to the line through their centres is the ``Y`` of SPEC §1, and seepage is ``Y`` reaching 0.
+This module holds that exact test (2D) and the stopping rules the three-particle protocol uses;
+the cell experiment extends it to the whole ring.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+
+from jaxseep.dem._forces import load_magnitude
+
+__all__ = ["gap_signed_distance", "ProbeSeeped", "HeldOrSeeped"]
+
+
+def gap_signed_distance(pos, i, j, p):
+    """Signed distance [µm] of the centre of particle ``p`` to the line through the centres of
+    ``i`` and ``j`` (2D): positive on the left of ``i -> j``. This is SPEC §1's ``Y`` for the gap
+    between membrane particles ``i`` and ``j`` and the probe ``p``; ``Y <= 0`` is seepage."""
+    if len(pos) != 2:
+        raise ValueError(f"gap_signed_distance: defined in 2D, got {len(pos)} axes")
+    x, y = pos
+    ex, ey = x[..., j] - x[..., i], y[..., j] - y[..., i]
+    cross = ex * (y[..., p] - y[..., i]) - ey * (x[..., p] - x[..., i])
+    return cross / jnp.sqrt(ex * ex + ey * ey)
+
+
+@dataclasses.dataclass(frozen=True)
+class ProbeSeeped:
+    """Stopping rule: probe ``probe`` has crossed the line of membrane particles ``gap``."""
+
+    gap: tuple = (0, 1)
+    probe: int = 2
+
+    def __call__(self, state, params):
+        return gap_signed_distance(state.pos, self.gap[0], self.gap[1], self.probe) <= 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class HeldOrSeeped:
+    """Stopping rule of a load hold: the probe seeped, or the assembly is in equilibrium — every
+    mobile force component below ``rtol`` times the applied load. (A hold just above the
+    seepage force lingers near the lost equilibrium with a residual of about the excess load, so
+    at most a relative ``rtol`` above the true maximum can be taken for held.)"""
+
+    rtol: float = 1e-4
+    gap: tuple = (0, 1)
+    probe: int = 2
+
+    def __call__(self, state, params):
+        seeped = ProbeSeeped(self.gap, self.probe)(state, params)
+        residual = jnp.max(jnp.stack([jnp.max(jnp.abs(f * m)) for f, m in
+                                      zip(state.force, state.mobile)]))
+        held = residual <= self.rtol * jnp.abs(load_magnitude(params, state.time))
+        return seeped | held

@@ -1,0 +1,211 @@
+"""The run driver: compiled chunks of a ``lax.scan``, progress, early stop, overflow recovery.
+
+:func:`simulate` is the pure, jittable, differentiable core: ``n_steps`` of the scene's
+integrator in one ``lax.scan`` (memory flat in the number of steps; ``checkpoint=True`` wraps
+the step in ``jax.checkpoint`` for reverse mode). :func:`run` drives it from Python in chunks of
+``chunk_steps``: each chunk is one compiled call (cached per scene and chunk length), a progress
+callback runs between chunks, the run stops at the first chunk after which its question
+(``until``) is answered, a neighbour-list overflow reallocates larger capacities and reruns the
+chunk from its start, and the step flags become a :class:`SimulationError` naming the problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time as _time
+from typing import Any, Callable, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxseep.dem import _integrate
+from jaxseep.dem._integrate import FLAG_OVERFLOW, describe_flags
+
+__all__ = ["SimulationError", "RunResult", "simulate", "run"]
+
+
+class SimulationError(ValueError):
+    """A run went wrong (instability, unrecoverable overflow, undecided question)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunResult:
+    """Outcome of :func:`run`.
+
+    ``state`` and ``nbrs`` at the end (for a member whose question was answered: the first state
+    that answered it); ``scene`` (its neighbour capacities may have grown); ``steps``: steps the
+    driver advanced (``state.step`` holds each member's own count); ``done``: whether ``until``
+    was answered (array for batched runs); ``chunks``, ``reallocations`` and ``wall_time_s``.
+    """
+
+    state: Any
+    nbrs: Any
+    scene: Any
+    steps: int
+    done: Any
+    chunks: int
+    reallocations: int
+    wall_time_s: float
+
+
+def _tree_where(cond, on_true, on_false):
+    return jax.tree.map(lambda a, b: jnp.where(cond, a, b), on_true, on_false)
+
+
+def _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint):
+    """``n_steps`` steps; members that are done (or flagged) are frozen when ``until`` is set."""
+
+    def body(carry, _):
+        state, nbrs, done, flags = carry
+        new_state, new_nbrs, f = _integrate.step(scene, params, state, nbrs)
+        if until is None:
+            return (new_state, new_nbrs, done, flags | f), None
+        frozen = done | (flags != 0)
+        state = _tree_where(frozen, state, new_state)
+        nbrs = _tree_where(frozen, nbrs, new_nbrs)
+        flags = flags | jnp.where(frozen, 0, f)
+        done = done | (~frozen & jnp.asarray(until(new_state, params), bool))
+        return (state, nbrs, done, flags), None
+
+    if checkpoint:
+        body = jax.checkpoint(body)
+    carry = (state, nbrs, jnp.asarray(done, bool), jnp.zeros((), jnp.int32))
+    (state, nbrs, done, flags), _ = jax.lax.scan(body, carry, None, length=n_steps)
+    return state, nbrs, done, flags
+
+
+def simulate(scene, params, state, n_steps: int, *, nbrs=None, until: Optional[Callable] = None,
+             checkpoint: bool = False):
+    """Pure core: initialise forces, then ``n_steps`` steps in one ``lax.scan``.
+
+    Returns ``(state, nbrs, done, flags)``. Jittable (``scene``, ``n_steps``, ``until`` and
+    ``checkpoint`` static), vmappable over ``params`` and ``state``, differentiable: forward mode
+    through the scan costs memory flat in ``n_steps``; for reverse mode pass
+    ``checkpoint=True``. Neighbour-list capacity is not reallocated here: check
+    ``flags & FLAG_OVERFLOW`` (or use :func:`run`).
+    """
+    state, nbrs = _integrate.initialize(scene, params, state, nbrs)
+    done = jnp.asarray(until(state, params), bool) if until is not None else jnp.zeros((), bool)
+    return _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_chunk(scene, n_steps, until, batched):
+    def chunk(params, state, nbrs, done):
+        return _scan(scene, params, state, nbrs, done, n_steps, until, False)
+
+    if batched:
+        chunk = jax.vmap(chunk)
+    return jax.jit(chunk, donate_argnums=())
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_init(scene, batched):
+    def init(params, state):
+        return _integrate.initialize(scene, params, state)
+
+    if batched:
+        init = jax.vmap(init)
+    return jax.jit(init)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_until(until, batched):
+    fn = (lambda s, p: jnp.asarray(until(s, p), bool))
+    return jax.jit(jax.vmap(fn) if batched else fn)
+
+
+def _allocate(scene, params, state, batched, max_reallocations):
+    """Initialise forces and the neighbour list, growing capacities until nothing overflows."""
+    reallocations = 0
+    while True:
+        state0, nbrs = _compiled_init(scene, batched)(params, state)
+        if scene.neighbors is None or not bool(np.any(np.asarray(nbrs.overflow))):
+            return scene, state0, nbrs, reallocations
+        scene = _grow(scene, nbrs)
+        reallocations += 1
+        if reallocations > max_reallocations:
+            raise SimulationError("neighbour list: capacity still overflowing after "
+                                  f"{max_reallocations} reallocations")
+
+
+def _grow(scene, nbrs):
+    spec = scene.neighbors.grown(int(np.max(np.asarray(nbrs.max_count))),
+                                 int(np.max(np.asarray(nbrs.max_cell))))
+    return scene.replace(neighbors=spec)
+
+
+def run(scene, params, state, n_steps: int, *, until: Optional[Callable] = None,
+        chunk_steps: int = 1000, progress: Optional[Callable[[int, int], None]] = None,
+        check_dt: bool = True, batched: bool = False, max_reallocations: int = 8) -> RunResult:
+    """Run up to ``n_steps`` steps in compiled chunks; see the module docstring.
+
+    - ``until(state, params) -> bool``: the question; a member stops at the first state that
+      answers it, the run after the chunk in which every member is done. Pass a hashable
+      callable (a module-level function or a frozen dataclass) so compiled chunks are reused.
+    - ``progress(steps_done, n_steps)`` is called after each chunk.
+    - ``check_dt``: refuse a time step above :func:`critical_dt` (ValueError naming the limit).
+    - ``batched``: every leaf of ``params`` and ``state`` has a leading ensemble axis (see
+      :func:`stack_trees`, :func:`broadcast_tree`); the chunk is vmapped over it. (Under vmap
+      the neighbour-list rebuild test is evaluated for all members, so batched runs of large
+      scenes rebuild more often than single runs.)
+
+    Raises :class:`SimulationError` (a ``ValueError``) on instability (non-finite values, a
+    particle moving more than its radius in a step) with the step and time where it happened.
+    """
+    if not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
+        raise ValueError(f"n_steps: must be a non-negative integer, got {n_steps!r}")
+    if not isinstance(chunk_steps, (int, np.integer)) or chunk_steps < 1:
+        raise ValueError(f"chunk_steps: must be a positive integer, got {chunk_steps!r}")
+    params.validate()
+    t0 = _time.perf_counter()
+    scene, state, nbrs, reallocations = _allocate(scene, params, state, batched,
+                                                  max_reallocations)
+    if check_dt:
+        if batched:
+            limit = jax.vmap(lambda p, s, nb: _integrate.critical_dt(scene, p, s, nb))(
+                params, state, nbrs)
+            if not bool(np.all(np.asarray(params.dt) <= np.asarray(limit))):
+                bad = int(np.argmax(np.asarray(params.dt) / np.asarray(limit)))
+                pick = lambda tree: jax.tree.map(lambda x: x[bad], tree)  # noqa: E731
+                _integrate.check_time_step(scene, pick(params), pick(state), pick(nbrs))
+        else:
+            _integrate.check_time_step(scene, params, state, nbrs)
+    if until is not None:
+        done = _compiled_until(until, batched)(state, params)
+    else:
+        shape = np.shape(np.asarray(params.dt)) if batched else ()
+        done = jnp.zeros(shape, bool)
+    steps = 0
+    chunks = 0
+    while steps < n_steps and not (until is not None and bool(np.all(np.asarray(done)))):
+        n = int(min(chunk_steps, n_steps - steps))
+        while True:
+            out_state, out_nbrs, out_done, flags = _compiled_chunk(scene, n, until, batched)(
+                params, state, nbrs, done)
+            flags_all = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(flags))))
+            if not flags_all & FLAG_OVERFLOW:
+                break
+            scene = _grow(scene, out_nbrs)  # rerun the chunk from its start, larger capacity
+            reallocations += 1
+            if reallocations > max_reallocations:
+                raise SimulationError("neighbour list: capacity still overflowing after "
+                                      f"{max_reallocations} reallocations")
+            scene, state, nbrs, _ = _allocate(scene, params, state, batched, max_reallocations)
+        if flags_all:
+            t_end = float(np.max(np.asarray(out_state.time)))
+            raise SimulationError(
+                f"simulation unstable ({describe_flags(flags_all)}) during steps "
+                f"{steps}..{steps + n} (t <= {t_end:.6g} s); reduce dt (now "
+                f"{float(np.max(np.asarray(params.dt))):.6g} s) or check the stiffnesses, "
+                f"masses and damping")
+        state, nbrs, done = out_state, out_nbrs, out_done
+        steps += n
+        chunks += 1
+        if progress is not None:
+            progress(steps, n_steps)
+    return RunResult(state=state, nbrs=nbrs, scene=scene, steps=steps,
+                     done=np.asarray(done) if batched else bool(done), chunks=chunks,
+                     reallocations=reallocations, wall_time_s=_time.perf_counter() - t0)

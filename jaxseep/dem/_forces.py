@@ -1,0 +1,241 @@
+"""Force terms, one function each; :func:`total_force` sums those the scene has.
+
+Every term returns per-axis force arrays [nN] (or, for the terms acting along the wall normal
+only, one array for ``Scene.wall_axis``). The choice of terms is made at trace time from the
+static :class:`~jaxseep.dem.Scene`, so an absent term costs nothing. Contacts and the tensile law
+call :mod:`jaxseep.contact`, the one implementation of the laws shared with the analytic solver.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from jaxseep.contact import effective_radius, tensile_force
+from jaxseep.dem._state import MEMBRANE
+
+__all__ = [
+    "masses",
+    "contact_forces",
+    "bond_forces",
+    "wall_force",
+    "plate_force",
+    "adhesion_force",
+    "applied_load",
+    "load_magnitude",
+    "plate_position",
+    "total_force",
+    "potential_energy",
+    "kinetic_energy",
+    "pair_stiffness",
+]
+
+
+def masses(scene, params, state):
+    """Particle masses [nN s^2/µm]: ``density`` times area (2D), volume (3D) or length (1D)."""
+    r = state.radius
+    if scene.dim == 1:
+        measure = 2.0 * r
+    elif scene.dim == 2:
+        measure = math.pi * r * r
+    else:
+        measure = (4.0 * math.pi / 3.0) * r * r * r
+    return params.density * measure
+
+
+def pair_stiffness(params, ti, tj):
+    """Contact stiffness [nN/µm^2] by pair kind: kmp (membrane-cytoplasm), k_membrane
+    (membrane-membrane), k_cytoplasm (cytoplasm-cytoplasm)."""
+    kind = ti + tj  # 0: membrane-membrane, 1: mixed, 2: cytoplasm-cytoplasm
+    return jnp.where(kind == 1, params.kmp,
+                     jnp.where(kind == 0, params.k_membrane, params.k_cytoplasm))
+
+
+def _pairs(state, nbrs):
+    """Gathered pair geometry of the neighbour table: separation per axis ``x_j - x_i``,
+    distance, overlap ``r_i + r_j - d``, effective radius, validity mask."""
+    idx = nbrs.idx
+    n = state.radius.shape[0]
+    valid = idx < n
+    j = jnp.minimum(idx, n - 1)
+    dx = tuple(p[j] - p[:, None] for p in state.pos)
+    d2 = sum(d * d for d in dx)
+    valid = valid & (d2 > 0)
+    dist = jnp.sqrt(jnp.where(valid, d2, 1.0))
+    ri = state.radius[:, None]
+    rj = state.radius[j]
+    overlap = jnp.where(valid, ri + rj - dist, -1.0)
+    return j, dx, dist, overlap, effective_radius(ri, rj), valid
+
+
+def contact_forces(scene, params, state, nbrs, vel=None):
+    """Normal contact forces between particles, (15)/(17), plus the normal dashpot.
+
+    Pair ``(i, j)`` with overlap ``a = r_i + r_j - |x_j - x_i| > 0`` pushes ``i`` away from
+    ``j`` with ``law.force(k_ij, Reff, a)``; with ``Scene.dashpot``, a force
+    ``dashpot * v_n`` along the normal ``n = (x_j - x_i)/d`` is added while in contact, where
+    ``v_n = (v_j - v_i) . n`` (it resists approach and separation). ``vel`` defaults to
+    ``state.vel``. Inactive particles are excluded by the table (and here for all pairs).
+    """
+    j, dx, dist, overlap, reff, valid = _pairs(state, nbrs)
+    if scene.neighbors is None:  # the all-pairs table does not know who is alive
+        alive_pair = state.alive[:, None] & state.alive[j]
+        overlap = jnp.where(alive_pair, overlap, -1.0)
+    k = pair_stiffness(params, state.ptype[:, None], state.ptype[j])
+    magnitude = scene.law.force(k, reff, overlap)  # > 0: repulsion
+    coef = -magnitude / dist  # force on i = -F n = -F dx / d
+    if scene.dashpot:
+        vel = state.vel if vel is None else vel
+        vn = sum((v[j] - v[:, None]) * d for v, d in zip(vel, dx)) / dist
+        in_contact = overlap > 0
+        coef = coef + jnp.where(in_contact, params.dashpot * vn / dist, 0.0)
+    return tuple(jnp.sum(coef * d, axis=1) for d in dx)
+
+
+def bond_forces(scene, params, state):
+    """Ring tensile law (5) between bonded neighbours: ``F = kmm * Rm * a_mm``.
+
+    ``a_mm`` is half the extension of the centre distance beyond ``State.bond_rest`` (the
+    paper's convention); ``Rm`` is the mean radius of the two particles (the membrane radius).
+    The force pulls the pair together; without ``Scene.bond_compression`` it is zero when the
+    bond is shorter than its rest length. Returns per-axis forces on all N particles.
+    """
+    n = state.radius.shape[0]
+    nb = state.bond_partner.shape[0]
+    partner = state.bond_partner
+    valid = partner < n
+    j = jnp.minimum(partner, n - 1)
+    dx = tuple(p[j] - p[:nb, None] for p in state.pos)
+    d2 = sum(d * d for d in dx)
+    valid = valid & (d2 > 0)
+    dist = jnp.sqrt(jnp.where(valid, d2, 1.0))
+    a_mm = 0.5 * (dist - state.bond_rest)
+    if not scene.bond_compression:
+        a_mm = jnp.maximum(a_mm, 0.0)
+    rm = 0.5 * (state.radius[:nb, None] + state.radius[j])
+    pull = jnp.where(valid, tensile_force(params.kmm, rm, a_mm), 0.0)
+    pull = jnp.where(state.alive[:nb, None] & state.alive[j], pull, 0.0)
+    coef = pull / dist  # force on i = +F n
+    out = []
+    for d in dx:
+        f = jnp.sum(coef * d, axis=1)
+        out.append(jnp.concatenate([f, jnp.zeros((n - nb,), f.dtype)]) if nb < n else f)
+    return tuple(out)
+
+
+def plate_position(params, time):
+    """Top plate position along the wall axis [µm]: ``plate_y0 - plate_speed * t``."""
+    return params.plate_y0 - params.plate_speed * time
+
+
+def wall_force(scene, params, state):
+    """Bottom wall at ``wall_y``: contact law with ``Reff = r`` and stiffness ``k_wall``,
+    pushing along +wall axis. Returns the force along ``Scene.wall_axis``."""
+    y = state.pos[scene.wall_axis]
+    overlap = state.radius - (y - params.wall_y)
+    f = scene.law.force(params.k_wall, state.radius, overlap)
+    return jnp.where(state.alive, f, 0.0)
+
+
+def plate_force(scene, params, state):
+    """Top plate (moving, :func:`plate_position`): contact law with ``Reff = r``, ``k_wall``,
+    pushing along -wall axis. Returns the force along ``Scene.wall_axis`` (<= 0); the plate's
+    reaction (the measured plate force) is minus its sum."""
+    y = state.pos[scene.wall_axis]
+    overlap = state.radius - (plate_position(params, state.time) - y)
+    f = scene.law.force(params.k_wall, state.radius, overlap)
+    return -jnp.where(state.alive, f, 0.0)
+
+
+def adhesion_force(scene, params, state):
+    """Adhesion of membrane particles to the bottom wall (SPEC §2): a linear attraction
+    ``-adhesion_k * gap`` for a surface gap ``0 < gap < adhesion_cutoff`` above the wall,
+    zero otherwise (in contact the wall's contact law acts). Along ``Scene.wall_axis``."""
+    y = state.pos[scene.wall_axis]
+    gap = y - params.wall_y - state.radius
+    on = (gap > 0) & (gap < params.adhesion_cutoff) & (state.ptype == MEMBRANE) & state.alive
+    return jnp.where(on, -params.adhesion_k * gap, 0.0)
+
+
+def load_magnitude(params, time):
+    """Applied load [nN]: ``load0 + load_rate * t``."""
+    return params.load0 + params.load_rate * time
+
+
+def applied_load(scene, params, state):
+    """External load ``load(t) * load_dir`` per axis [nN]."""
+    f = load_magnitude(params, state.time)
+    return tuple(f * d for d in state.load_dir)
+
+
+def total_force(scene, params, state, nbrs, vel=None):
+    """Sum of the force terms present in ``scene`` at ``state`` (per axis, nN).
+
+    ``vel`` is the velocity used by velocity-dependent terms (dashpot, drag); the Verlet step
+    passes the half-step velocity. Global drag is included for the Verlet integrator only (the
+    overdamped scheme divides by it instead).
+    """
+    vel = state.vel if vel is None else vel
+    forces = list(contact_forces(scene, params, state, nbrs, vel))
+    if scene.bonds:
+        forces = [f + b for f, b in zip(forces, bond_forces(scene, params, state))]
+    axial = None
+    if scene.wall:
+        axial = wall_force(scene, params, state)
+    if scene.plate:
+        p = plate_force(scene, params, state)
+        axial = p if axial is None else axial + p
+    if scene.adhesion:
+        ad = adhesion_force(scene, params, state)
+        axial = ad if axial is None else axial + ad
+    if axial is not None:
+        forces[scene.wall_axis] = forces[scene.wall_axis] + axial
+    if scene.load:
+        forces = [f + l for f, l in zip(forces, applied_load(scene, params, state))]
+    if scene.drag and scene.integrator == "verlet":
+        forces = [f - params.drag * v for f, v in zip(forces, vel)]
+    return tuple(forces)
+
+
+def potential_energy(scene, params, state, nbrs):
+    """Elastic energy [nN µm] of contacts, bonds, wall and plate (the laws' energies).
+
+    The applied load's work and adhesion are not included (they are not used for energy
+    checks: the load is time dependent and adhesion has a cut-off)."""
+    j, dx, dist, overlap, reff, valid = _pairs(state, nbrs)
+    alive_pair = state.alive[:, None] & state.alive[j]
+    overlap = jnp.where(alive_pair, overlap, -1.0)
+    k = pair_stiffness(params, state.ptype[:, None], state.ptype[j])
+    energy = 0.5 * jnp.sum(scene.law.energy(k, reff, overlap))  # full list: each pair twice
+    if scene.bonds:
+        n = state.radius.shape[0]
+        nb = state.bond_partner.shape[0]
+        partner = state.bond_partner
+        jb = jnp.minimum(partner, n - 1)
+        d = jnp.sqrt(sum((p[jb] - p[:nb, None]) ** 2 for p in state.pos))
+        ext = d - state.bond_rest
+        if not scene.bond_compression:
+            ext = jnp.maximum(ext, 0.0)
+        rm = 0.5 * (state.radius[:nb, None] + state.radius[jb])
+        # F = kmm rm ext / 2 as a function of the full extension: energy kmm rm ext^2 / 4
+        e_b = jnp.where((partner < n) & state.alive[:nb, None] & state.alive[jb],
+                        0.25 * params.kmm * rm * ext * ext, 0.0)
+        energy = energy + 0.5 * jnp.sum(e_b)
+    y = state.pos[scene.wall_axis]
+    if scene.wall:
+        a = state.radius - (y - params.wall_y)
+        energy = energy + jnp.sum(jnp.where(state.alive,
+                                            scene.law.energy(params.k_wall, state.radius, a), 0.0))
+    if scene.plate:
+        a = state.radius - (plate_position(params, state.time) - y)
+        energy = energy + jnp.sum(jnp.where(state.alive,
+                                            scene.law.energy(params.k_wall, state.radius, a), 0.0))
+    return energy
+
+
+def kinetic_energy(scene, params, state):
+    """``sum m v^2 / 2`` [nN µm] over active particles."""
+    m = masses(scene, params, state)
+    v2 = sum(v * v for v in state.vel)
+    return 0.5 * jnp.sum(jnp.where(state.alive, m * v2, 0.0))

@@ -1,0 +1,176 @@
+"""Time integration: velocity Verlet with damping, an overdamped first-order scheme, the
+critical time step and instability flags.
+
+Velocity Verlet (the paper's DEM), with velocity-dependent forces (dashpot, drag) evaluated at
+the half-step velocity as LAMMPS does::
+
+    v_half = v + dt/2 * F(x)/m;  x' = x + dt v_half;  F' = F(x', v_half);  v' = v_half + dt/2 F'/m
+
+Overdamped (first order, as cell-based models such as Chaste use): ``drag dx/dt = F``, explicit
+Euler, ``x' = x + dt F(x)/drag``; ``vel`` then holds ``F/drag``.
+
+Inside ``jit`` nothing raises: each step returns integer flags (bits below) that the Python
+driver turns into errors naming what went wrong.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxseep.dem import _neighbors
+from jaxseep.dem._forces import _pairs, masses, pair_stiffness, total_force
+
+__all__ = ["FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "step", "initialize",
+           "critical_dt", "check_time_step", "describe_flags"]
+
+FLAG_NONFINITE = 1  #: a position or force became NaN or infinite
+FLAG_RUNAWAY = 2  #: a particle moved more than its own radius in one step
+FLAG_OVERFLOW = 4  #: the neighbour list or its cell grid ran out of capacity
+
+
+def describe_flags(flags: int) -> str:
+    names = []
+    if flags & FLAG_NONFINITE:
+        names.append("non-finite positions or forces")
+    if flags & FLAG_RUNAWAY:
+        names.append("a particle moved more than its radius in one step")
+    if flags & FLAG_OVERFLOW:
+        names.append("neighbour-list overflow")
+    return ", ".join(names) or "none"
+
+
+def initialize(scene, params, state, nbrs=None):
+    """Fill ``state.force`` (and the overdamped velocity) at the initial positions; allocate the
+    neighbour list if ``nbrs`` is None. Returns ``(state, nbrs)``."""
+    if nbrs is None:
+        nbrs = _neighbors.allocate(scene.neighbors, state)
+    force = total_force(scene, params, state, nbrs)
+    state = state.replace(force=force)
+    if scene.integrator == "overdamped":
+        state = state.replace(vel=_overdamped_velocity(params, state, force))
+    return state, nbrs
+
+
+def _overdamped_velocity(params, state, force):
+    alive = state.alive.astype(force[0].dtype)
+    return tuple(f * m * alive / params.drag for f, m in zip(force, state.mobile))
+
+
+def _grow(scene, params, state):
+    if not scene.growth:
+        return state.radius
+    grown = state.radius + params.growth_rate * params.dt
+    return jnp.where(state.alive, jnp.minimum(grown, state.radius_target), state.radius)
+
+
+def step(scene, params, state, nbrs):
+    """One time step. Returns ``(state, nbrs, flags)`` (flags: int32 bits, 0 when healthy)."""
+    dt = params.dt
+    alive = state.alive.astype(state.radius.dtype)
+    if scene.integrator == "verlet":
+        inv_m = alive / masses(scene, params, state)
+        vel = tuple(v + (0.5 * dt) * f * m * inv_m
+                    for v, f, m in zip(state.vel, state.force, state.mobile))
+    else:
+        vel = state.vel  # = force / drag at the current positions
+    pos = tuple(p + dt * v for p, v in zip(state.pos, vel))
+    radius = _grow(scene, params, state)
+    moved = state.replace(pos=pos, radius=radius, time=state.time + dt)
+    nbrs = _neighbors.update(scene.neighbors, nbrs, pos, radius, state.alive)
+    force = total_force(scene, params, moved, nbrs, vel=vel)
+    if scene.integrator == "verlet":
+        inv_m = alive / masses(scene, params, moved)
+        new_vel = tuple(v + (0.5 * dt) * f * m * inv_m
+                        for v, f, m in zip(vel, force, state.mobile))
+    else:
+        new_vel = _overdamped_velocity(params, moved, force)
+    new = moved.replace(force=force, vel=new_vel, step=state.step + 1)
+    step_len2 = sum((dt * v) ** 2 for v in vel)
+    runaway = jnp.any(step_len2 > state.radius * state.radius)
+    finite = jnp.all(jnp.isfinite(sum(pos))) & jnp.all(jnp.isfinite(sum(force)))
+    flags = (jnp.where(finite, 0, FLAG_NONFINITE) | jnp.where(runaway, FLAG_RUNAWAY, 0)
+             | jnp.where(nbrs.overflow, FLAG_OVERFLOW, 0)).astype(jnp.int32)
+    return new, nbrs, flags
+
+
+def _tangent(law, k, reff, overlap, overlap_ref):
+    """dF/da of the contact law at ``max(overlap, overlap_ref * Reff)`` (the stiffness a contact
+    may reach; for the linear law it does not depend on the overlap)."""
+    a = jnp.maximum(overlap, overlap_ref * reff)
+    n = law.n
+    return n * k * law._reff_factor(reff) * (a ** (n - 1.0) if n != 1.0 else 1.0)
+
+
+def critical_dt(scene, params, state, nbrs=None, *, overlap_ref: float = 0.1):
+    """Estimate of the largest stable time step [s] (a lower bound on the true limit).
+
+    Stiffness matrix ``K`` from every pair closer than ``overlap_ref (r_i + r_j)`` to contact
+    (tangent of the law at ``max(overlap, overlap_ref * Reff)`` — Hertzian contacts stiffen as
+    they load), the ring springs (``kmm Rm / 2`` per unit change of the centre distance, from
+    (5)) and the wall and plate (always counted); its largest eigenvalue is bounded by
+    Gershgorin's theorem. Verlet: ``dt_c = 2/w (sqrt(1 + z^2) - z)`` with ``w^2`` the bound on
+    ``M^-1 K`` and ``z`` the damping ratio from the same bound on ``M^-1 C``; overdamped:
+    ``dt_c = 2 / lambda_max(K / drag)``.
+    """
+    if nbrs is None:
+        nbrs = _neighbors.allocate(scene.neighbors, state)
+    dtype = state.radius.dtype
+    j, dx, dist, overlap, reff, valid = _pairs(state, nbrs)
+    alive_pair = state.alive[:, None] & state.alive[j]
+    ri, rj = state.radius[:, None], state.radius[j]
+    near = valid & alive_pair & (overlap > -overlap_ref * (ri + rj))
+    k = pair_stiffness(params, state.ptype[:, None], state.ptype[j])
+    kt = jnp.where(near, _tangent(scene.law, k, reff, overlap, overlap_ref), 0.0)
+    m = masses(scene, params, state)
+    m = jnp.where(state.alive, m, jnp.max(m))
+    n = state.n
+    pair_sum = jnp.sum(kt, axis=1)  # K_ii from pairs = sum_j |K_ij|
+    off = jnp.sum(kt / jnp.sqrt(m[:, None] * m[j]), axis=1)
+    n_contacts = jnp.sum(near, axis=1).astype(dtype)
+    if scene.bonds:
+        nb = state.n_bonded
+        pj = jnp.minimum(state.bond_partner, n - 1)
+        bonded = (state.bond_partner < n) & state.alive[:nb, None] & state.alive[pj]
+        kb = jnp.where(bonded, 0.25 * params.kmm * (state.radius[:nb, None] + state.radius[pj]),
+                       0.0)
+        pad = jnp.zeros((n - nb,), dtype)
+        pair_sum = pair_sum + jnp.concatenate([jnp.sum(kb, axis=1), pad])
+        off = off + jnp.concatenate([jnp.sum(kb / jnp.sqrt(m[:nb, None] * m[pj]), axis=1), pad])
+    ext_sum = jnp.zeros((n,), dtype)
+    walls = int(scene.wall) + int(scene.plate)
+    if walls:
+        r = state.radius
+        ext_sum = ext_sum + walls * _tangent(scene.law, params.k_wall, r, jnp.zeros_like(r),
+                                             overlap_ref)
+    if scene.adhesion:
+        ext_sum = ext_sum + params.adhesion_k
+    if scene.integrator == "overdamped":
+        lam = jnp.max(jnp.where(state.alive, 2.0 * pair_sum + ext_sum, 0.0))
+        return 2.0 * params.drag / lam
+    omega = jnp.sqrt(jnp.max(jnp.where(state.alive, (pair_sum + ext_sum) / m + off, 0.0)))
+    gamma = jnp.zeros((n,), dtype)
+    if scene.drag:
+        gamma = gamma + params.drag / m
+    if scene.dashpot:
+        gamma = gamma + params.dashpot * (n_contacts / m + jnp.sum(
+            near / jnp.sqrt(m[:, None] * m[j]), axis=1))
+    zeta = jnp.max(jnp.where(state.alive, gamma, 0.0)) / (2.0 * omega)
+    return 2.0 / omega * (jnp.sqrt(1.0 + zeta * zeta) - zeta)
+
+
+def check_time_step(scene, params, state, nbrs=None, **kw):
+    """Raise ``ValueError`` if ``params.dt`` exceeds :func:`critical_dt`, naming the limit."""
+    dt = params.dt
+    if isinstance(dt, jax.core.Tracer):
+        return
+    limit = critical_dt(scene, params, state, nbrs, **kw)
+    if isinstance(limit, jax.core.Tracer):
+        return
+    dt_max = float(jnp.max(jnp.asarray(dt)))
+    lim = float(jnp.min(jnp.asarray(limit)))
+    if not (dt_max <= lim):
+        raise ValueError(
+            f"dt: time step {dt_max:.6g} s exceeds the critical time step {lim:.6g} s of the "
+            f"{scene.integrator} integrator for these stiffnesses and masses; use dt <= {lim:.6g}"
+            f" (or lower the stiffness / raise the mass or drag)")

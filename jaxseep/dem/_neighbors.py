@@ -1,0 +1,221 @@
+"""Neighbour lists: cell list -> fixed-capacity neighbour table with a skin.
+
+A neighbour table ``idx`` of shape ``(N, K)`` lists, for each particle ``i``, the particles ``j``
+whose centres were closer than ``r_i + r_j + skin`` when the table was built; empty slots hold
+``N``. It is a *full* list (each pair appears in both rows), so that forces are summed along the
+row with gathers only: scatter-adds are slow on CPU.
+
+Building goes through a uniform cell grid of static shape (cells of side ``2 r_max + skin``):
+particles are sorted by cell, each cell keeps at most ``cell_capacity`` particles, and each
+particle tests the ``3^dim`` cells around its own. Coordinates outside the grid are clipped into
+its border cells, which keeps the search exact (clipping never separates two neighbours by more
+than one cell) at the price of fuller border cells. If a cell or a row overflows, the table is
+flagged (``overflow``) and the counts needed are recorded (``max_count``, ``max_cell``): the
+driver then reallocates larger capacities and reruns the chunk, so a contact is never lost
+silently.
+
+Inside a run the table is rebuilt when ``2 max|dx| + 2 max dr > skin`` since the last build
+(displacements ``dx`` and radius growth ``dr``): until then no pair can have come into contact
+unseen. Tiny scenes skip all this and use the all-pairs table (:func:`all_pairs`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from typing import Optional, Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["NeighborSpec", "NeighborList", "all_pairs", "build", "update", "allocate"]
+
+
+@dataclasses.dataclass(frozen=True)
+class NeighborSpec:
+    """Static description of a neighbour list (hashable).
+
+    ``skin`` [µm]; ``capacity`` K (slots per particle); ``cell_capacity`` (particles per cell);
+    ``cell_size`` [µm], ``origin`` [µm] and ``shape`` (cells per axis) of the grid.
+    """
+
+    skin: float
+    capacity: int
+    cell_capacity: int
+    cell_size: float
+    origin: Tuple[float, ...]
+    shape: Tuple[int, ...]
+
+    def __post_init__(self):
+        if not (self.skin > 0):
+            raise ValueError(f"skin: must be positive, got {self.skin}")
+        if self.capacity < 1 or self.cell_capacity < 1:
+            raise ValueError("capacity and cell_capacity must be at least 1")
+        if len(self.origin) != len(self.shape):
+            raise ValueError("origin and shape must have one entry per axis")
+
+    @property
+    def n_cells(self) -> int:
+        return int(np.prod(self.shape))
+
+    def grown(self, max_count: int, max_cell: int) -> "NeighborSpec":
+        """A spec large enough for the recorded counts, with head room (x1.25)."""
+        capacity = self.capacity
+        if max_count > capacity:
+            capacity = max(int(math.ceil(1.25 * max_count)), capacity + 2)
+        cell_capacity = self.cell_capacity
+        if max_cell > cell_capacity:
+            cell_capacity = max(int(math.ceil(1.25 * max_cell)), cell_capacity + 1)
+        return dataclasses.replace(self, capacity=capacity, cell_capacity=cell_capacity)
+
+    @classmethod
+    def for_state(cls, state, *, skin: Optional[float] = None, margin: Optional[float] = None,
+                  capacity: Optional[int] = None, cell_capacity: Optional[int] = None,
+                  headroom: float = 1.25) -> "NeighborSpec":
+        """A spec sized for ``state`` (concrete values): grid around the particles with a margin
+        (default: a quarter of the extent plus one cell), capacities measured on ``state``
+        times ``headroom`` unless given. Cells are sized for ``radius_target`` (growth)."""
+        r_max = float(jnp.max(jnp.maximum(state.radius, state.radius_target)))
+        skin = 0.3 * r_max if skin is None else float(skin)
+        cell_size = 2.0 * r_max + skin
+        pos = [np.asarray(p) for p in state.pos]
+        lo = np.array([p.min() for p in pos])
+        hi = np.array([p.max() for p in pos])
+        if margin is None:
+            margin = 0.25 * float(np.max(hi - lo)) + cell_size
+        lo = lo - margin
+        hi = hi + margin
+        shape = tuple(int(max(1, math.ceil((h - l) / cell_size))) for l, h in zip(lo, hi))
+        trial = cls(skin=skin, capacity=1, cell_capacity=1, cell_size=cell_size,
+                    origin=tuple(float(x) for x in lo), shape=shape)
+        cid = np.asarray(_cell_ids(trial, state.pos)[1])
+        alive = np.asarray(state.alive)
+        max_cell = int(np.bincount(cid[alive], minlength=1).max()) if alive.any() else 1
+        trial = dataclasses.replace(trial, cell_capacity=max(1, max_cell),
+                                    capacity=max(1, max_cell * 3 ** len(shape)))
+        counts = build(trial, state.pos, state.radius, state.alive).max_count
+        max_count = int(counts)
+        if cell_capacity is None:
+            cell_capacity = max(2, int(math.ceil(headroom * max_cell)))
+        if capacity is None:
+            capacity = max(2, int(math.ceil(headroom * max_count)))
+        return dataclasses.replace(trial, capacity=int(capacity), cell_capacity=int(cell_capacity))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class NeighborList:
+    """A neighbour table and the bookkeeping to know when to rebuild it.
+
+    ``idx`` (N, K) int32, ``N`` in empty slots; ``ref_pos`` / ``ref_radius``: positions and
+    radii at the last build; ``max_count`` / ``max_cell``: largest row and cell occupancy seen
+    (int32, sticky); ``overflow``: a build lost pairs (sticky); ``builds``: number of builds.
+    """
+
+    idx: jax.Array
+    ref_pos: Tuple[jax.Array, ...]
+    ref_radius: jax.Array
+    max_count: jax.Array
+    max_cell: jax.Array
+    overflow: jax.Array
+    builds: jax.Array
+
+
+def all_pairs(state) -> NeighborList:
+    """The all-pairs table of a tiny scene: row i lists every j != i; never rebuilt."""
+    n = state.n
+    j = np.arange(n)
+    idx = np.stack([np.delete(j, i) for i in range(n)]).astype(np.int32).reshape(n, max(n - 1, 0))
+    if n == 1:
+        idx = np.full((1, 1), 1, np.int32)
+    zero = jnp.zeros((), jnp.int32)
+    return NeighborList(idx=jnp.asarray(idx), ref_pos=tuple(state.pos), ref_radius=state.radius,
+                        max_count=jnp.asarray(n - 1, jnp.int32), max_cell=zero,
+                        overflow=jnp.zeros((), bool), builds=zero)
+
+
+def _cell_ids(spec: NeighborSpec, pos):
+    """Per-axis cell coordinates (clipped into the grid) and the linear cell id."""
+    coords = []
+    cid = 0
+    stride = 1
+    for a, (o, s) in enumerate(zip(spec.origin, spec.shape)):
+        c = jnp.floor((pos[a] - o) / spec.cell_size).astype(jnp.int32)
+        c = jnp.clip(c, 0, s - 1)
+        coords.append(c)
+        cid = cid + c * stride
+        stride *= s
+    return coords, cid
+
+
+def build(spec: NeighborSpec, pos, radius, alive) -> NeighborList:
+    """Build the neighbour table from scratch (jittable; shapes fixed by ``spec``)."""
+    n = radius.shape[0]
+    dim = len(pos)
+    n_cells = spec.n_cells
+    C, K = spec.cell_capacity, spec.capacity
+    coords, cid = _cell_ids(spec, pos)
+    cid = jnp.where(alive, cid, n_cells)  # inactive particles go to a dummy cell
+    order = jnp.argsort(cid, stable=True).astype(jnp.int32)
+    sorted_cid = cid[order]
+    start = jnp.searchsorted(sorted_cid, jnp.arange(n_cells + 1, dtype=cid.dtype), side="left")
+    count = start[1:] - start[:-1]
+    max_cell = jnp.max(count).astype(jnp.int32)
+    slot = start[:n_cells, None] + jnp.arange(C)[None, :]
+    table = jnp.where(jnp.arange(C)[None, :] < count[:, None],
+                      order[jnp.clip(slot, 0, n - 1)], n)
+    table = jnp.concatenate([table, jnp.full((1, C), n, table.dtype)])  # dummy cell
+    strides = np.cumprod((1,) + spec.shape[:-1])
+    cells = []
+    for off in itertools.product((-1, 0, 1), repeat=dim):
+        ok = True
+        lin = 0
+        for a in range(dim):
+            c = coords[a] + off[a]
+            ok = ok & (c >= 0) & (c < spec.shape[a])
+            lin = lin + c * int(strides[a])
+        cells.append(jnp.where(ok, lin, n_cells))
+    cells = jnp.stack(cells, axis=1)  # (N, 3^dim)
+    cand = table[cells].reshape(n, -1)  # (N, 3^dim * C)
+    safe = jnp.minimum(cand, n - 1)
+    d2 = sum((pos[a][safe] - pos[a][:, None]) ** 2 for a in range(dim))
+    cut = radius[:, None] + radius[safe] + spec.skin
+    ok = (cand < n) & (cand != jnp.arange(n)[:, None]) & (d2 < cut * cut) & alive[:, None]
+    row_count = jnp.sum(ok, axis=1)
+    max_count = jnp.max(row_count).astype(jnp.int32)
+    slot = jnp.cumsum(ok, axis=1) - 1
+    slot = jnp.where(ok & (slot < K), slot, K)
+    rows = jnp.broadcast_to(jnp.arange(n)[:, None], slot.shape)
+    idx = jnp.full((n, K + 1), n, jnp.int32).at[rows, slot].set(cand.astype(jnp.int32))[:, :K]
+    overflow = (max_count > K) | (max_cell > C)
+    return NeighborList(idx=idx, ref_pos=tuple(pos), ref_radius=radius, max_count=max_count,
+                        max_cell=max_cell, overflow=overflow,
+                        builds=jnp.ones((), jnp.int32))
+
+
+def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
+    """The neighbour list of ``state`` for ``spec`` (all pairs when ``spec`` is None)."""
+    if spec is None:
+        return all_pairs(state)
+    return build(spec, state.pos, state.radius, state.alive)
+
+
+def update(spec: Optional[NeighborSpec], nbrs: NeighborList, pos, radius, alive) -> NeighborList:
+    """Rebuild ``nbrs`` if particles moved or grew by more than the skin allows (jittable)."""
+    if spec is None:
+        return nbrs
+    disp2 = sum((p - r) ** 2 for p, r in zip(pos, nbrs.ref_pos))
+    moved = jnp.sqrt(jnp.max(jnp.where(alive, disp2, 0.0)))
+    grown = jnp.max(jnp.where(alive, radius - nbrs.ref_radius, 0.0))
+    stale = 2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin
+
+    def rebuild(_):
+        new = build(spec, pos, radius, alive)
+        return dataclasses.replace(
+            new, max_count=jnp.maximum(new.max_count, nbrs.max_count),
+            max_cell=jnp.maximum(new.max_cell, nbrs.max_cell),
+            overflow=new.overflow | nbrs.overflow, builds=nbrs.builds + 1)
+
+    return jax.lax.cond(stale, rebuild, lambda _: nbrs, None)

@@ -1,0 +1,193 @@
+"""The particle state: a pytree of per-particle arrays, structure of arrays.
+
+Coordinates, velocities and forces are *tuples of per-axis arrays* ``(x, y)`` in 2D or
+``(x, y, z)`` in 3D, each of shape ``(N,)`` (a leading batch axis is allowed for vmapped
+ensembles). On CPU this layout was measured 3-7x faster than an ``(N, dim)`` array gathered by
+a neighbour index (issue 4), and it makes every formula dimension-generic: a sum over axes is
+a Python loop of length ``dim`` unrolled at trace time.
+
+Units (the engine is unit-agnostic; the package documents and uses one system): length µm,
+time s, force nN. Stiffnesses of the contact and tensile laws (SPEC (5), (15), (17)) are then in
+nN/µm^2 (1 nN/µm^2 = 1e3 N/m^2, so the paper's 1e5 N/m^2 is 100 nN/µm^2), linear springs in
+nN/µm, drag coefficients in nN s/µm, masses in nN s^2/µm (= 1e-3 kg) and densities in
+nN s^2/µm^(dim+1).
+
+Particle types: ``MEMBRANE = 0`` (cortex + membrane particles, joined along the ring by the
+tensile law (5)) and ``CYTOPLASM = 1`` (cytoplasm, nucleus, and the probe of the three-particle
+scene). By convention the bonded (membrane) particles come first, ``0 .. n_bonded - 1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["MEMBRANE", "CYTOPLASM", "State", "make_state", "stack_trees", "broadcast_tree",
+           "cast_floats"]
+
+MEMBRANE = 0
+CYTOPLASM = 1
+
+Vec = Tuple[jax.Array, ...]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class State:
+    """Everything that changes along a run, plus the per-particle data a run needs.
+
+    Fields (N particles, dim axes; "per axis" = a tuple of ``dim`` arrays of shape ``(N,)``):
+
+    - ``pos`` per axis [µm]: particle centres.
+    - ``vel`` per axis [µm/s]: velocities (for the overdamped scheme: ``force / drag``).
+    - ``force`` per axis [nN]: total force at ``pos`` (kept so that each step evaluates the
+      forces once).
+    - ``radius`` (N,) [µm]: current radii (they change with growth).
+    - ``radius_target`` (N,) [µm]: radius at which growth stops.
+    - ``ptype`` (N,) int32: ``MEMBRANE`` or ``CYTOPLASM``.
+    - ``alive`` (N,) bool: inactive particles (preallocated for division) feel and exert nothing.
+    - ``mobile`` per axis, 0/1: 0 clamps that coordinate (e.g. the membrane particles of the
+      three-particle scene are held on the x axis, SPEC §1).
+    - ``load_dir`` per axis: the applied external load on particle i is
+      ``load(t) * load_dir[a][i]`` with ``load(t) = load0 + load_rate t`` (scene term ``load``).
+    - ``bond_partner`` (n_bonded, B) int32: ring neighbours of the bonded particles
+      ``0 .. n_bonded-1``; the value ``N`` marks an empty slot.
+    - ``bond_rest`` (n_bonded, B) [µm]: rest length of each bond (centre-to-centre distance at
+      which the tensile law (5) starts to pull).
+    - ``time`` [s] and ``step`` (int32): simulated time and number of steps taken.
+    """
+
+    pos: Vec
+    vel: Vec
+    force: Vec
+    radius: jax.Array
+    radius_target: jax.Array
+    ptype: jax.Array
+    alive: jax.Array
+    mobile: Vec
+    load_dir: Vec
+    bond_partner: jax.Array
+    bond_rest: jax.Array
+    time: jax.Array
+    step: jax.Array
+
+    @property
+    def dim(self) -> int:
+        return len(self.pos)
+
+    @property
+    def n(self) -> int:
+        return int(self.radius.shape[-1])
+
+    @property
+    def n_bonded(self) -> int:
+        return int(self.bond_partner.shape[-2])
+
+    def replace(self, **changes) -> "State":
+        return dataclasses.replace(self, **changes)
+
+
+def _per_axis(value, n, dim, name, dtype):
+    """Accept an (N, dim) array, a tuple of dim (N,) arrays, or None (zeros)."""
+    if value is None:
+        return tuple(jnp.zeros((n,), dtype) for _ in range(dim))
+    if isinstance(value, (tuple, list)):
+        if len(value) != dim:
+            raise ValueError(f"{name}: expected {dim} per-axis arrays, got {len(value)}")
+        out = tuple(jnp.broadcast_to(jnp.asarray(v, dtype), (n,)) for v in value)
+    else:
+        arr = jnp.asarray(value, dtype)
+        if arr.shape != (n, dim):
+            raise ValueError(f"{name}: expected shape ({n}, {dim}), got {arr.shape}")
+        out = tuple(arr[:, a] for a in range(dim))
+    return out
+
+
+def make_state(pos, radius, ptype, *, vel=None, radius_target=None, alive=None, mobile=None,
+               load_dir=None, bond_partner=None, bond_rest=None, dtype=None) -> State:
+    """Build a :class:`State` from positions and radii, checking shapes and values.
+
+    ``pos`` is an ``(N, dim)`` array or a tuple of ``dim`` arrays of shape ``(N,)`` [µm];
+    ``radius`` (N,) [µm] must be positive; ``ptype`` (N,) holds ``MEMBRANE``/``CYTOPLASM``.
+    ``bond_partner`` (n_bonded, B) integers with ``N`` for an empty slot, ``bond_rest`` its rest
+    lengths [µm] (default: ``r_i + r_j``, touching). Without bonds both are ``(0, 1)`` arrays.
+    The force field is left at zero: :func:`jaxseep.dem.initialize` fills it.
+    """
+    if dtype is None:
+        dtype = jnp.result_type(float)
+    if isinstance(pos, (tuple, list)):
+        dim = len(pos)
+        n = int(np.shape(pos[0])[0])
+    else:
+        shape = np.shape(pos)
+        if len(shape) != 2:
+            raise ValueError(f"pos: expected an (N, dim) array or a tuple of per-axis arrays, "
+                             f"got shape {shape}")
+        n, dim = shape
+    if dim not in (1, 2, 3):
+        raise ValueError(f"pos: dimension must be 1, 2 or 3, got {dim}")
+    pos = _per_axis(pos, n, dim, "pos", dtype)
+    radius = jnp.broadcast_to(jnp.asarray(radius, dtype), (n,))
+    if not isinstance(radius, jax.core.Tracer) and not bool(jnp.all(radius > 0)):
+        raise ValueError("radius: every radius must be positive")
+    ptype = jnp.broadcast_to(jnp.asarray(ptype, jnp.int32), (n,))
+    if not bool(jnp.all((ptype == MEMBRANE) | (ptype == CYTOPLASM))):
+        raise ValueError("ptype: particle types must be MEMBRANE (0) or CYTOPLASM (1)")
+    radius_target = radius if radius_target is None else jnp.broadcast_to(
+        jnp.asarray(radius_target, dtype), (n,))
+    alive = jnp.ones((n,), bool) if alive is None else jnp.broadcast_to(
+        jnp.asarray(alive, bool), (n,))
+    mobile = _per_axis(mobile if mobile is not None else tuple(1.0 for _ in range(dim)),
+                       n, dim, "mobile", dtype)
+    load_dir = _per_axis(load_dir, n, dim, "load_dir", dtype)
+    if bond_partner is None:
+        bond_partner = np.full((0, 1), n, np.int32)
+    bond_partner = np.asarray(bond_partner, np.int32)
+    if bond_partner.ndim != 2 or bond_partner.shape[0] > n:
+        raise ValueError(f"bond_partner: expected (n_bonded <= N, B), got {bond_partner.shape}")
+    if np.any((bond_partner < 0) | (bond_partner > n)):
+        raise ValueError("bond_partner: indices must lie in 0..N (N marks an empty slot)")
+    if bond_rest is None:
+        nb = bond_partner.shape[0]
+        r_pad = jnp.concatenate([radius, jnp.zeros((1,), dtype)])
+        bond_rest = radius[:nb, None] + r_pad[bond_partner]
+    bond_rest = jnp.broadcast_to(jnp.asarray(bond_rest, dtype), bond_partner.shape)
+    return State(
+        pos=pos,
+        vel=_per_axis(vel, n, dim, "vel", dtype),
+        force=tuple(jnp.zeros((n,), dtype) for _ in range(dim)),
+        radius=radius,
+        radius_target=radius_target,
+        ptype=ptype,
+        alive=alive,
+        mobile=mobile,
+        load_dir=load_dir,
+        bond_partner=jnp.asarray(bond_partner),
+        bond_rest=bond_rest,
+        time=jnp.zeros((), dtype),
+        step=jnp.zeros((), jnp.int32),
+    )
+
+
+def stack_trees(trees):
+    """Stack a sequence of identically structured pytrees along a new leading batch axis."""
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
+
+
+def broadcast_tree(tree, n: int):
+    """Repeat every leaf of ``tree`` along a new leading batch axis of length ``n``."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (n,) + jnp.shape(x)), tree)
+
+
+def cast_floats(tree, dtype):
+    """Cast every floating leaf of ``tree`` to ``dtype`` (e.g. ``jnp.float32``); ints untouched."""
+
+    def cast(x):
+        x = jnp.asarray(x)
+        return x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
+
+    return jax.tree.map(cast, tree)
