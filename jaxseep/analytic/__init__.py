@@ -15,6 +15,13 @@ from jaxseep.analytic._curve import (
 )
 from jaxseep.analytic._energy import energy_difference, force_difference, seepage_energy
 from jaxseep.analytic._params import Params
+from jaxseep.analytic._sensitivity import (
+    RadiusOptimum,
+    Sensitivity,
+    best_radius,
+    max_gain,
+    sensitivity,
+)
 from jaxseep.analytic._solve import (
     MaxSeepage,
     SeepageWarning,
@@ -45,4 +52,9 @@ __all__ = [
     "seepage_energy",
     "force_difference",
     "energy_difference",
+    "Sensitivity",
+    "RadiusOptimum",
+    "sensitivity",
+    "best_radius",
+    "max_gain",
 ]
