@@ -160,6 +160,8 @@ def run(scene, params, state, n_steps: int, *, until: Optional[Callable] = None,
     if not isinstance(chunk_steps, (int, np.integer)) or chunk_steps < 1:
         raise ValueError(f"chunk_steps: must be a positive integer, got {chunk_steps!r}")
     params.validate()
+    dtype = state.radius.dtype  # one leaf type for every parameter: no retracing on int/float
+    params = jax.tree.map(lambda x: jnp.asarray(x, dtype), params)
     t0 = _time.perf_counter()
     scene, state, nbrs, reallocations = _allocate(scene, params, state, batched,
                                                   max_reallocations)

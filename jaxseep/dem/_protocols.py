@@ -71,6 +71,9 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
                            ) -> SeepageMeasurement:
     """Measure the seepage force of the three-particle scene by simulation (see module doc).
 
+    Inputs in any consistent units (e.g. µm and nN/µm^2, or SI); the simulation runs in units of
+    ``rm`` and ``kmm rm^2`` and the results come back in the units of the inputs.
+
     ``rtol``: relative width of the final bracket (the equilibrium test uses ``rtol / 10``);
     ``points``: loads per multisection round; ``max_steps``: per hold. Raises ``ValueError`` for
     bad input and :class:`SimulationError` if a hold neither settles nor seeps in ``max_steps``.
@@ -81,8 +84,15 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
         raise ValueError(f"rtol: must lie in (0, 1), got {rtol}")
     if points < 1:
         raise ValueError(f"points: must be at least 1, got {points}")
+    for name, value in (("kmp", kmp), ("kmm", kmm), ("rm", rm), ("rp", rp)):
+        v = float(value)
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: must be positive and finite, got {value!r}")
     t0 = time.perf_counter()
-    scene, params, state = three_particle(kmp, kmm, rm, rp, law)
+    # nondimensional inside (lengths in rm, forces in kmm rm^2), dimensional outside
+    kmp, kmm, rm, rp = float(kmp), float(kmm), float(rm), float(rp)
+    f_unit = kmm * rm * rm
+    scene, params, state = three_particle(kmp / kmm, 1.0, 1.0, rp / rm, law)
     until = HeldOrSeeped(rtol=rtol / 10.0)
     steps = 0
     holds = 0
@@ -100,7 +110,7 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
         return res.state, seeped
 
     # 1. staircase: loads F0 * 2^k, each from the previous equilibrium
-    f = 1e-3 * min(float(kmp), float(kmm)) * min(float(rm), float(rp)) ** 2
+    f = 1e-3 * min(kmp / kmm, 1.0) * min(1.0, rp / rm) ** 2
     lo, held_state = 0.0, state
     while True:
         new_state, seeped = hold(params.replace(load0=f), held_state)
@@ -110,10 +120,10 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
         lo, held_state = f, new_state
         f *= 2.0
         if progress:
-            progress(f"held {lo:.6g}")
+            progress(f"held {lo * f_unit:.6g}")
         if holds > 200:
             raise SimulationError("three-particle staircase: no seepage up to load "
-                                  f"{lo:.6g}; check the parameters")
+                                  f"{lo * f_unit:.6g}; check the parameters")
     # 2. multisection from the last held equilibrium
     while hi - lo > rtol * hi:
         loads = lo + (hi - lo) * np.arange(1, points + 1) / (points + 1)
@@ -127,8 +137,9 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
             lo = float(loads[first_seeped - 1])
             held_state = jax.tree.map(lambda leaf: leaf[first_seeped - 1], out_state)
         if progress:
-            progress(f"bracket [{lo:.6g}, {hi:.6g}]")
-    Y, a_mp, a_mm = _geometry(held_state, float(rm), float(rp))
-    return SeepageMeasurement(force=0.5 * (lo + hi), force_held=lo, force_seeped=hi, y=Y,
-                              a_mp=a_mp, a_mm=a_mm, steps=steps, holds=holds,
+            progress(f"bracket [{lo * f_unit:.6g}, {hi * f_unit:.6g}]")
+    Y, a_mp, a_mm = _geometry(held_state, 1.0, rp / rm)
+    return SeepageMeasurement(force=0.5 * (lo + hi) * f_unit, force_held=lo * f_unit,
+                              force_seeped=hi * f_unit, y=Y * rm, a_mp=a_mp * rm,
+                              a_mm=a_mm * rm, steps=steps, holds=holds,
                               wall_time_s=time.perf_counter() - t0)
