@@ -41,6 +41,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from jaxseep.analytic._equilibrium import get_pore
 from jaxseep.analytic._params import Params, check_law, check_params, float_dtype
 from jaxseep.analytic._solve import (
     max_seepage,
@@ -88,24 +89,24 @@ def _broadcast(params: Params) -> Params:
     return Params(*jnp.broadcast_arrays(*[jnp.asarray(p, dtype) for p in params]))
 
 
-def _force(params: Params, law):
-    return max_seepage(params, law).force
+def _force(params: Params, law, pore):
+    return max_seepage(params, law, pore=pore).force
 
 
-def _elasticity(params: Params, law, index: int):
+def _elasticity(params: Params, law, pore, index: int):
     """``d ln F / d ln params[index]`` by one forward-mode ``jvp`` (tangent ``dx = x``)."""
     tangent = Params(*[p if i == index else jnp.zeros_like(p) for i, p in enumerate(params)])
-    force, dforce = jax.jvp(lambda p: _force(p, law), (params,), (tangent,))
+    force, dforce = jax.jvp(lambda p: _force(p, law, pore), (params,), (tangent,))
     return dforce / force
 
 
-@functools.partial(jax.jit, static_argnames=("law",))
-def _sensitivity(params: Params, law) -> Sensitivity:
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _sensitivity(params: Params, law, pore) -> Sensitivity:
     params = _broadcast(params)
-    return Sensitivity(*[_elasticity(params, law, i) for i in range(4)])
+    return Sensitivity(*[_elasticity(params, law, pore, i) for i in range(4)])
 
 
-def sensitivity(params: Params, law="linear") -> Sensitivity:
+def sensitivity(params: Params, law="linear", *, pore=2) -> Sensitivity:
     """Elasticities ``d ln(max Fseep) / d ln(x)`` for ``x`` in ``kmp, kmm, rm, rp`` (SPEC C1–C6).
 
     Raising ``x`` by a small fraction ``δ`` raises max Fseep by about ``e_x δ``. They obey
@@ -117,6 +118,7 @@ def sensitivity(params: Params, law="linear") -> Sensitivity:
     Args:
         params: :class:`Params`, any broadcastable shapes and consistent units.
         law: ``"linear"`` (15), ``"hertz"`` (17) or a :class:`~jaxseep.contact.PowerLaw`.
+        pore: membrane particles around the gap, as in :func:`max_seepage` (2: the paper).
 
     Returns:
         :class:`Sensitivity` of elasticities (dimensionless), of the broadcast shape; NaN where
@@ -125,15 +127,15 @@ def sensitivity(params: Params, law="linear") -> Sensitivity:
     """
     law = check_law(law)
     check_params(params)
-    return _sensitivity(params, law)
+    return _sensitivity(params, law, get_pore(pore))
 
 
 def _with(params: Params, index: int, value) -> Params:
     return Params(*[value if i == index else p for i, p in enumerate(params)])
 
 
-@functools.partial(jax.jit, static_argnames=("law", "which"))
-def _best_radius(params: Params, law, which: str) -> RadiusOptimum:
+@functools.partial(jax.jit, static_argnames=("law", "which", "pore"))
+def _best_radius(params: Params, law, which: str, pore) -> RadiusOptimum:
     params = _broadcast(params)
     index = Params._fields.index(which)
     other = params.rp if which == "rm" else params.rm
@@ -144,7 +146,7 @@ def _best_radius(params: Params, law, which: str) -> RadiusOptimum:
     hi = jnp.log(other * span_hi)
 
     def slope(s):
-        return _elasticity(_with(params, index, jnp.exp(s)), law, index)
+        return _elasticity(_with(params, index, jnp.exp(s)), law, pore, index)
 
     e_lo, e_hi = slope(lo), slope(hi)
     bounded = (e_lo > 0) & (e_hi < 0)
@@ -157,7 +159,7 @@ def _best_radius(params: Params, law, which: str) -> RadiusOptimum:
 
     a, b = jax.lax.fori_loop(0, BISECTION_STEPS, step, (lo, hi))
     radius = jnp.exp(0.5 * (a + b))
-    force = _force(_with(params, index, radius), law)
+    force = _force(_with(params, index, radius), law, pore)
     # Only the linear-law theory fixes the signs at the scan's ends; report what the scan saw.
     return RadiusOptimum(
         radius=jnp.where(bounded, radius, jnp.nan),
@@ -166,7 +168,7 @@ def _best_radius(params: Params, law, which: str) -> RadiusOptimum:
     )
 
 
-def best_radius(params: Params, law="linear", which: str = "rm") -> RadiusOptimum:
+def best_radius(params: Params, law="linear", which: str = "rm", *, pore=2) -> RadiusOptimum:
     """The radius ``which`` (``"rm"`` or ``"rp"``) that maximises max Fseep, the rest fixed.
 
     The elasticity ``e = d ln F/d ln x`` is followed over ``x`` from ``other/SPAN`` to
@@ -180,10 +182,10 @@ def best_radius(params: Params, law="linear", which: str = "rm") -> RadiusOptimu
     check_params(params)
     if which not in ("rm", "rp"):
         raise ValueError(f"which: must be 'rm' or 'rp', got {which!r}")
-    return _best_radius(params, law, which)
+    return _best_radius(params, law, which, get_pore(pore))
 
 
-def max_gain(params: Params, law="linear") -> Sensitivity:
+def max_gain(params: Params, law="linear", *, pore=2) -> Sensitivity:
     """The largest factor by which each lever alone can raise max Fseep (``>= 1``, or ``inf``).
 
     ``kmp``: rigid-contact limit (14) over today's force; ``kmm``: rigid-membrane limit (12) (same
@@ -192,11 +194,11 @@ def max_gain(params: Params, law="linear") -> Sensitivity:
     """
     law = check_law(law)
     check_params(params)
-    force = max_seepage(params, law).force
-    contact = max_seepage_rigid_contact(params).force
-    membrane = max_seepage_rigid_membrane(params, law).force
-    rm = best_radius(params, law, "rm")
-    rp = best_radius(params, law, "rp")
+    force = max_seepage(params, law, pore=pore).force
+    contact = max_seepage_rigid_contact(params, pore=pore).force
+    membrane = max_seepage_rigid_membrane(params, law, pore=pore).force
+    rm = best_radius(params, law, "rm", pore=pore)
+    rp = best_radius(params, law, "rp", pore=pore)
     return Sensitivity(
         kmp=contact / force,
         kmm=membrane / force,
