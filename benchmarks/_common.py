@@ -14,6 +14,14 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
+def results_dir(quick: bool = False) -> Path:
+    """Where a suite writes: ``results/`` (committed), or ``results/quick/`` for ``--quick`` runs,
+    so that a smoke run never overwrites the full results."""
+    d = RESULTS / "quick" if quick else RESULTS
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
 def _cpu_model() -> str:
     try:
         with open("/proc/cpuinfo") as fh:
@@ -121,6 +129,36 @@ def timeit(fn, *, repeats: int = 5, warmup: int = 1, min_time: float = 0.0) -> d
     }
 
 
+def timeit_interleaved(fns: dict, *, rounds: int = 5, inner: dict | None = None) -> dict:
+    """Time several functions in interleaved rounds (A B C, A B C, ...), so that a change in the
+    machine's load hits all of them alike. One warm-up call each (compilation) first. ``inner``
+    gives, per key, how many calls to make in a round (the round's value is their minimum: use it
+    for fast functions). Returns ``{key: {"min", "median", "max", "repeats", "samples"}}``.
+    """
+    inner = inner or {}
+    for fn in fns.values():
+        _block(fn())
+    samples = {key: [] for key in fns}
+    for _ in range(rounds):
+        for key, fn in fns.items():
+            best = float("inf")
+            for _ in range(inner.get(key, 1)):
+                t0 = time.perf_counter()
+                _block(fn())
+                best = min(best, time.perf_counter() - t0)
+            samples[key].append(best)
+    return {
+        key: {
+            "min": min(v),
+            "median": statistics.median(v),
+            "max": max(v),
+            "repeats": rounds,
+            "samples": v,
+        }
+        for key, v in samples.items()
+    }
+
+
 def _clean(obj):
     """Make ``obj`` JSON-safe: numpy scalars/arrays to Python, non-finite floats to strings."""
     try:
@@ -141,9 +179,10 @@ def _clean(obj):
     return obj
 
 
-def write_json(name: str, data: dict, *, directory: Path | None = None) -> Path:
-    """Write ``data`` (plus ``machine()`` unless present) to ``results/<name>.json``, atomically."""
-    directory = Path(directory) if directory is not None else RESULTS
+def write_json(name: str, data: dict, *, quick: bool = False, directory: Path | None = None) -> Path:
+    """Write ``data`` (plus ``machine()`` unless present) to ``results_dir(quick)/<name>.json``
+    (or ``directory``), atomically."""
+    directory = Path(directory) if directory is not None else results_dir(quick)
     directory.mkdir(parents=True, exist_ok=True)
     data = dict(data)
     data.setdefault("machine", machine())
