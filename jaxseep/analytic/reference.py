@@ -111,6 +111,7 @@ def seepage_energy(kmp, kmm, rm, rp, n=1, dps=30):
         def integrand(a):  # Fseep dY = Fseep * (-dY/da) da
             y, a_mm = y_of(a)
             fs = 2 * kmm * rm * a_mm * y / (rm + a_mm)
-            return fs * (-mp.diff(lambda b: y_of(b)[0], a))
+            side = 1 if a < a_end / 2 else -1  # one-sided near the ends of the branch
+            return fs * (-mp.diff(lambda b: y_of(b)[0], a, direction=side))
 
         return mp.quad(integrand, [0, a_end / 2, a_end * (1 - mp.mpf(10) ** -8), a_end])
