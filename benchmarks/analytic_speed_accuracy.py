@@ -282,17 +282,15 @@ def accuracy(points, refs, grad_idx, grad_refs) -> dict:
             }
             # gradient (all four fields) as elasticities d ln F / d ln theta, vs the reference
             if law == "hertz" or method == "closed":
-                pg = _params(points, getattr(jnp, dtype), grad_idx)
-                g = _grad_fn(law, method)(pg)
-                theta = np.stack([np.asarray(x, np.float64) for x in pg], axis=1)
-                gnp = np.stack([np.asarray(x, np.float64) for x in g], axis=1)
+                g_all = _grad_fn(law, method)(p)  # all points (stress: finite), one compile
+                theta = np.stack([points[key][grad_idx] for key in ("kmp", "kmm", "rm", "rp")], axis=1)
+                theta = theta.astype(dtype).astype(np.float64)
+                gnp = np.stack([np.asarray(x, np.float64)[grad_idx] for x in g_all], axis=1)
                 el = gnp * theta / np.asarray(m.force, np.float64)[grad_idx][:, None]
                 gref = grad_refs[law]
                 el_err = np.abs(el - gref)
                 el_err = np.where(np.isfinite(el_err), el_err, np.inf)
                 comp_rel = rel_err(el, gref)
-                # all-points stress: gradient finite everywhere
-                g_all = _grad_fn(law, method)(p)
                 row.update(
                     {
                         "grad_n_points": int(len(grad_idx)),
@@ -562,6 +560,13 @@ def pareto(points, refs, acc, spd, grid_sizes, n_grid, n_grid_big, n_scipy) -> l
 
 
 ERR_FLOOR = 1e-17
+LABEL_OFFSETS = {  # points that sit close together: value below, gradient above
+    "jaxseep Hertz f64": (8, -8),
+    "jaxseep Hertz f32": (8, -10),
+    "jaxseep Hertz f64 grad": (8, 5),
+    "jaxseep Hertz f32 grad": (8, 5),
+    "jaxseep Newton (linear) f64": (8, -12),
+}
 
 
 def plot(rows, path, mach_line):
@@ -569,6 +574,7 @@ def plot(rows, path, mach_line):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.transforms
 
     style = {
         "jaxseep": ("tab:blue", "o"),
@@ -588,14 +594,14 @@ def plot(rows, path, mach_line):
         face = "none" if r["kind"] == "gradient" else color
         ax.scatter([x], [r["seconds_per_solve"]], s=70, marker=marker, facecolors=face,
                    edgecolors=color, linewidths=1.6, zorder=3)
-        label = r["label"] + (" (0 = floor)" if r["max_rel_err"] < ERR_FLOOR else "")
-        ax.annotate(label, (x, r["seconds_per_solve"]), textcoords="offset points", xytext=(7, 4),
-                    fontsize=8.5, color=color)
-    ax.axvline(1e-12, color="k", ls="--", lw=0.8)
-    ax.text(1e-12, ax.get_ylim()[0] if False else 1e-9, " f64 target 1e-12", fontsize=8, rotation=90,
-            va="bottom", ha="right")
-    ax.axvline(1e-5, color="k", ls=":", lw=0.8)
-    ax.text(1e-5, 1e-9, " f32 target 1e-5", fontsize=8, rotation=90, va="bottom", ha="right")
+        label = r["label"] + (" (error 0: at floor)" if r["max_rel_err"] < ERR_FLOOR else "")
+        offset = LABEL_OFFSETS.get(r["label"], (8, 4))
+        ax.annotate(label, (x, r["seconds_per_solve"]), textcoords="offset points",
+                    xytext=offset, fontsize=8.5, color=color)
+    trans = matplotlib.transforms.blended_transform_factory(ax.transData, ax.transAxes)
+    for xv, ls, text in ((1e-12, "--", "f64 target 1e-12 "), (1e-5, ":", "f32 target 1e-5 ")):
+        ax.axvline(xv, color="k", ls=ls, lw=0.8)
+        ax.text(xv, 0.42, text, transform=trans, fontsize=8, rotation=90, va="center", ha="right")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(ERR_FLOOR / 3, 10)
@@ -613,15 +619,22 @@ def plot(rows, path, mach_line):
 # --------------------------------------------------------------------------------------------
 
 
-def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, processes=None) -> dict:
-    """Run the suite; returns the result dict (also written as JSON + PNG)."""
+def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=None, n_loop=None,
+        processes=None, rounds=None) -> dict:
+    """Run the suite; returns the result dict (also written as JSON + PNG).
+
+    Sizes (full / quick): ``n_acc`` accuracy points 1000 / 120 (+4 corners), ``n_grad`` gradient
+    reference points 120 / 12, ``n_speed`` batch 1e6 / 2.5e5, ``n_loop`` points for the scipy
+    loops and the 1e5-point grid 200 / 20, ``rounds`` of interleaved timing 7 / 3.
+    """
     t_start = time.perf_counter()
     out_dir = results_dir(quick) if out_dir is None else out_dir
     n_acc = n_acc if n_acc is not None else (120 if quick else 1000)
     n_speed = n_speed if n_speed is not None else (250_000 if quick else 1_000_000)
-    n_grad = min(n_acc + 4, 12 if quick else 120)
+    n_grad = min(n_acc + 4, n_grad if n_grad is not None else (12 if quick else 120))
+    n_loop = n_loop if n_loop is not None else (20 if quick else 200)
     processes = processes if processes is not None else (1 if quick else min(2, os.cpu_count() or 1))
-    rounds = 3 if quick else 7
+    rounds = rounds if rounds is not None else (3 if quick else 7)
     log(f"analytic: {n_acc}+4 accuracy points, gradient on {n_grad}, speed batch {n_speed}, rounds {rounds}")
 
     points = sample_points(n_acc)
@@ -642,8 +655,7 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, processe
     grid_sizes = (100, 1000, 10_000, 100_000)
     rows = pareto(points, refs, acc, spd, grid_sizes,
                   n_grid=min(n_acc, 200 if quick else 1000),
-                  n_grid_big=20 if quick else 200,
-                  n_scipy=20 if quick else 200)
+                  n_grid_big=min(n_loop, n_acc), n_scipy=min(n_loop, n_acc))
 
     f64 = [v for v in acc.values() if v["dtype"] == "float64"]
     f32 = [v for v in acc.values() if v["dtype"] == "float32"]
@@ -688,9 +700,24 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, processe
     return result
 
 
+def replot(json_path) -> str:
+    """Redraw the PNG next to a JSON written by :func:`run`."""
+    import json
+
+    data = json.loads(open(json_path).read())
+    png = os.path.splitext(json_path)[0] + ".png"
+    plot(data["pareto"], png, machine_line(data["machine"]) + ("  [quick]" if data.get("quick") else ""))
+    return png
+
+
 if __name__ == "__main__":
     import argparse
 
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description="analytic speed/accuracy suite (or: python -m benchmarks --only analytic_speed_accuracy)")
     ap.add_argument("--quick", action="store_true")
-    run(quick=ap.parse_args().quick)
+    ap.add_argument("--replot", metavar="JSON", help="only redraw the PNG from a results JSON")
+    args = ap.parse_args()
+    if args.replot:
+        print(replot(args.replot))
+    else:
+        run(quick=args.quick)

@@ -1,0 +1,48 @@
+"""Smoke test of the benchmark harness: the analytic suite end to end at a tiny size (< 20 s)."""
+
+import json
+import os
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+pytest.importorskip("mpmath")
+pytest.importorskip("scipy")
+
+
+@pytest.fixture(scope="module")
+def bench():
+    sys.path.insert(0, ROOT)
+    try:
+        from benchmarks import analytic_speed_accuracy
+    finally:
+        sys.path.remove(ROOT)
+    return analytic_speed_accuracy
+
+
+def test_analytic_suite_tiny(bench, tmp_path):
+    res = bench.run(quick=True, out_dir=tmp_path, n_acc=4, n_speed=512, n_grad=3, n_loop=3,
+                    processes=1, rounds=1)
+    data = json.loads((tmp_path / "analytic_speed_accuracy.json").read_text())
+    assert (tmp_path / "analytic_speed_accuracy.png").stat().st_size > 10_000
+    assert data["machine"]["cores"] >= 1 and "jax" in data["machine"]
+    for key in ("f64_max_rel_err_force<=1e-12", "f64_all_finite", "f64_all_converged",
+                "f32_all_finite", "f32_max_rel_err_force<=1e-5"):
+        assert data["checks"][key], key
+    labels = {r["label"] for r in res["pareto"]}
+    assert {"jaxseep Hertz f64", "closed form (linear) f64", "NumPy grid 1e2"} <= labels
+    assert all(r["seconds_per_solve"] > 0 for r in res["pareto"])
+
+
+def test_entry_point_lists_suites():
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-m", "benchmarks", "--list"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "analytic_speed_accuracy" in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "benchmarks", "--only", "no_such_suite"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2
