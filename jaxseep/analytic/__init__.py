@@ -16,8 +16,10 @@ from jaxseep.analytic._curve import (
 from jaxseep.analytic._energy import energy_difference, force_difference, seepage_energy
 from jaxseep.analytic._params import Params
 from jaxseep.analytic._sensitivity import (
+    Advice,
     RadiusOptimum,
     Sensitivity,
+    advise,
     best_radius,
     max_gain,
     sensitivity,
@@ -57,4 +59,6 @@ __all__ = [
     "sensitivity",
     "best_radius",
     "max_gain",
+    "Advice",
+    "advise",
 ]

@@ -49,7 +49,9 @@ from jaxseep.analytic._solve import (
     max_seepage_rigid_membrane,
 )
 
-__all__ = ["Sensitivity", "RadiusOptimum", "sensitivity", "best_radius", "max_gain"]
+__all__ = [
+    "Sensitivity", "RadiusOptimum", "Advice", "sensitivity", "best_radius", "max_gain", "advise",
+]
 
 #: Bisection steps in ``ln(radius)``: the bracket is at most ~40 wide, 2^-56 of it is ~1e-15.
 BISECTION_STEPS = 56
@@ -204,4 +206,56 @@ def max_gain(params: Params, law="linear", *, pore=2) -> Sensitivity:
         kmm=membrane / force,
         rm=jnp.maximum(rm.force / force, 1.0),
         rp=jnp.maximum(rp.force / force, 1.0),
+    )
+
+
+class Advice(NamedTuple):
+    """What each design lever does to max Fseep (:func:`advise`); fields of the broadcast shape.
+
+    Attributes:
+        force: today's max Fseep [force].
+        elasticity: :func:`sensitivity`.
+        direction: ``+1`` where raising the parameter raises max Fseep, ``-1`` where lowering it
+            does (``rm`` past its optimum).
+        step_gain: ``F(x (1 + direction step)) / F(x)``, each lever alone, by the full solver.
+        max_gain: :func:`max_gain`.
+        best_rm: the optimal membrane radius (:func:`best_radius`) [length].
+    """
+
+    force: jax.Array
+    elasticity: Sensitivity
+    direction: Sensitivity
+    step_gain: Sensitivity
+    max_gain: Sensitivity
+    best_rm: jax.Array
+
+
+def advise(params: Params, law="linear", step: float = 0.1, *, pore=2) -> Advice:
+    """The design advisor's numbers: elasticities, the effect of a ``step`` change of each lever
+    in its better direction, how far each lever can go (:func:`max_gain`) and the best ``Rm``.
+
+    ``step`` is a fraction (0.1 = 10 %), ``0 < step < 1``.
+    """
+    law = check_law(law)
+    check_params(params)
+    if not (isinstance(step, (int, float)) and 0.0 < step < 1.0):
+        raise ValueError(f"step: must be a fraction between 0 and 1, got {step!r}")
+    params = _broadcast(params)
+    force = max_seepage(params, law, pore=pore).force
+    elasticity = sensitivity(params, law, pore=pore)
+    direction = Sensitivity(*[jnp.where(e < 0, -1.0, 1.0) for e in elasticity])
+    # the four one-lever changes, stacked on a leading axis: one solver call
+    stacked = Params(*[
+        jnp.stack([p * (1.0 + step * d) if i == j else p for j, d in enumerate(direction)])
+        for i, p in enumerate(params)
+    ])
+    changed = max_seepage(stacked, law, pore=pore).force
+    step_gain = Sensitivity(*(changed / force))
+    return Advice(
+        force=force,
+        elasticity=elasticity,
+        direction=direction,
+        step_gain=step_gain,
+        max_gain=max_gain(params, law, pore=pore),
+        best_rm=best_radius(params, law, "rm", pore=pore).radius,
     )

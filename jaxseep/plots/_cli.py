@@ -1,0 +1,142 @@
+"""``jaxseep figures`` (the paper's Figs. 3–9) and ``jaxseep advise`` (the design advisor)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from jaxseep.cli import positive_float, print_json
+
+LEVERS = ("kmp", "kmm", "rm", "rp")
+_FIGURE_NUMBERS = (3, 4, 5, 6, 7, 8, 9)
+_FORMATS = ("png", "pdf", "svg")
+
+
+def _parse_only(text):
+    if text is None:
+        return None
+    numbers = []
+    for item in text.split(","):
+        item = item.strip().removeprefix("fig")
+        try:
+            n = int(item)
+        except ValueError:
+            raise ValueError(f"--only: expected figure numbers like 3,8, got {text!r}") from None
+        if n not in _FIGURE_NUMBERS:
+            raise ValueError(f"--only: there is no figure {n}; choose from 3-9")
+        if n not in numbers:
+            numbers.append(n)
+    return numbers
+
+
+def _figures(args) -> int:
+    only = _parse_only(args.only)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from jaxseep.plots import save_figures
+
+    start = time.perf_counter()
+    written = save_figures(args.out, only=only, fmt=args.format, dpi=args.dpi)
+    total = time.perf_counter() - start
+    if args.json:
+        print_json({"files": [p for _, p, _ in written],
+                    "seconds": {f"fig{n}": round(t, 3) for n, _, t in written},
+                    "total_seconds": round(total, 3)})
+        return 0
+    for n, path, seconds in written:
+        print(f"fig{n}: {path}  ({seconds:.1f} s)")
+    print(f"{len(written)} figure(s) in {total:.1f} s")
+    return 0
+
+
+def _finite_or_none(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+_LIMIT_NAMES = {"kmp": "the rigid-contact limit kmp -> inf, (14)",
+                "kmm": "the rigid-membrane limit kmm -> inf, (12)"}
+
+
+def _lever_line(name, advice, step, rp):
+    e = float(getattr(advice.elasticity, name))
+    d = float(getattr(advice.direction, name))
+    verb = "raising" if d > 0 else "lowering"
+    change = 100.0 * (float(getattr(advice.step_gain, name)) - 1.0)
+    gain = float(getattr(advice.max_gain, name))
+    line = (f"{verb} {name} by {100 * step:g}% raises max Fseep by {change:.3g}% "
+            f"(elasticity {e:+.3f})\n       ")
+    if name in _LIMIT_NAMES:
+        line += f"{verb} {name} can at most raise it {gain:.3g}x ({_LIMIT_NAMES[name]})"
+    elif name == "rm":
+        best = float(advice.best_rm)
+        line += (f"the best rm is {best:.4g} (rm/rp = {best / rp:.3g}), {gain:.3g}x today's "
+                 f"force; past it a larger rm lowers max Fseep (claims C2/C6 turn there)")
+    else:
+        line += ("no bound: max Fseep keeps growing with rp (C1, ~ rp for large rp); "
+                 "rp is the cytoplasm particle size, which sets the cell's particle density")
+    return line
+
+
+def _advise(args) -> int:
+    from jaxseep import analytic
+    from jaxseep.analytic._cli import params_from_args
+
+    step = args.step / 100.0
+    if not 0 < step < 1:
+        raise ValueError(f"--step: must be a percentage between 0 and 100, got {args.step:g}")
+    params = params_from_args(args)
+    advice = analytic.advise(params, args.law, step)
+    if not math.isfinite(float(advice.force)):
+        raise ValueError("the solver did not converge for these parameters")
+    ranking = sorted(LEVERS, key=lambda n: -float(getattr(advice.step_gain, n)))
+    if args.json:
+        print_json({
+            "law": args.law,
+            "force": float(advice.force),
+            "step_percent": args.step,
+            "elasticity": {n: float(getattr(advice.elasticity, n)) for n in LEVERS},
+            "direction": {n: int(getattr(advice.direction, n)) for n in LEVERS},
+            "step_gain": {n: float(getattr(advice.step_gain, n)) for n in LEVERS},
+            "max_gain": {n: _finite_or_none(getattr(advice.max_gain, n)) for n in LEVERS},
+            "best_rm": _finite_or_none(advice.best_rm),
+            "ranking": ranking,
+        })
+        return 0
+    print(f"max Fseep = {float(advice.force):.4g} ({args.law} contact law, units of the inputs)")
+    print(f"levers, most effective per percent first ({args.step:g}% change of one at a time):")
+    for i, name in enumerate(ranking, 1):
+        print(f"  {i}. {_lever_line(name, advice, step, args.rp)}")
+    print(f"  scaling kmp and kmm together by {args.step:g}% raises max Fseep by exactly "
+          f"{args.step:g}% (C5), without bound")
+    return 0
+
+
+def register(subparsers) -> None:
+    from jaxseep.analytic._cli import add_params_arguments
+
+    p = subparsers.add_parser(
+        "figures",
+        help="write the paper's figures 3-9",
+        description="Reproduce the paper's Figs. 3-9 from the analytic solver: writes "
+        "fig3.png ... fig9.png (or pdf/svg) into --out.",
+    )
+    p.add_argument("--out", required=True, help="output directory (created if missing)")
+    p.add_argument("--only", default=None, help="comma-separated figure numbers, e.g. 3,8")
+    p.add_argument("--format", default="png", choices=_FORMATS, help="file format (png)")
+    p.add_argument("--dpi", type=positive_float("dpi"), default=100.0, help="resolution (100)")
+    p.add_argument("--json", action="store_true", help="print the files written as JSON")
+    p.set_defaults(func=_figures)
+
+    a = subparsers.add_parser(
+        "advise",
+        help="which design change raises the maximum seepage force most",
+        description="Design advisor (SPEC C1-C6 made quantitative): the elasticity of max Fseep "
+        "with respect to kmp, kmm, rm, rp, the effect of a --step %% change of each, and how far "
+        "each lever can raise max Fseep before its limit case (or the optimal radius) caps it.",
+    )
+    add_params_arguments(a)
+    a.add_argument("--step", type=positive_float("step"), default=10.0,
+                   help="size of the change of each lever, in percent (default 10)")
+    a.set_defaults(func=_advise)
