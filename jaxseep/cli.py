@@ -17,6 +17,7 @@ _SUBCOMMAND_MODULES = (
     "jaxseep.analytic._cli",
     "jaxseep.plots._cli",
     "jaxseep.dem._cli",
+    "jaxseep.dem._cell_cli",
     "jaxseep._sweep_cli",
     "jaxseep._calibrate_cli",
 )

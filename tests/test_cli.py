@@ -55,3 +55,15 @@ def test_console_script_runs_the_default_example():
     c, R = 0.5, 2.0  # kmp/kmm * Rp/(Rm + Rp), 1 + Rp/Rm: the closed form of the README
     expected = 1e5 * 1e-12 * 2 * c / (1 + c) * (R - R ** (1 / 3)) * np.sqrt(1 - R ** (-2 / 3))
     assert np.isclose(json.loads(proc.stdout)["force"], expected, rtol=1e-14)
+
+
+def test_max_force_takes_a_3d_pore(capsys):
+    assert main(["max-force", *ARGS, "--pore", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    m = analytic.max_seepage(analytic.Params(1e5, 1e5, 1e-6, 1e-6), "linear", pore=3)
+    assert out["force"] == pytest.approx(float(m.force), rel=1e-15)
+
+
+def test_bad_pore_exits_2():
+    proc = subprocess.run([sys.executable, "-m", "jaxseep", "max-force", *ARGS, "--pore", "1"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "--pore" in proc.stderr and "Traceback" not in proc.stderr

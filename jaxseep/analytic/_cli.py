@@ -21,7 +21,22 @@ def add_params_arguments(parser) -> None:
                         help="probe particle radius [length], e.g. 1e-6 (m)")
     parser.add_argument("--law", default="linear", choices=("linear", "hertz"),
                         help="contact law: linear (15) or hertz (17) (default: linear)")
+    parser.add_argument("--pore", type=_pore_count, default=2,
+                        help="membrane particles around the gap: 2 = the paper's 2D problem, "
+                        "n >= 3 = a 3D pore (a ring of n particles) (default: 2)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _pore_count(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {text!r}") from None
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {n}")
+    return n
 
 
 def params_from_args(args):
@@ -33,14 +48,17 @@ def params_from_args(args):
 def _max_force(args) -> int:
     from jaxseep import analytic
 
-    result = analytic.max_seepage(params_from_args(args), args.law)
+    result = analytic.max_seepage(params_from_args(args), args.law, pore=args.pore)
     if not bool(result.converged):
         raise ValueError("the solver did not converge for these parameters")
     values = {key: float(getattr(result, key)) for key in _KEYS}
     if args.json:
         print_json(values)
         return 0
-    print(f"maximum seepage force ({args.law} contact law), in the units of the inputs:")
+    where = "" if args.pore == 2 else f", pore of {args.pore} membrane particles"
+    print(f"maximum seepage force ({args.law} contact law{where}), in the units of the inputs:")
+    if values["force"] == 0.0:
+        print("  the probe is smaller than the pore: it passes without touching (max Fseep = 0)")
     print(f"  max Fseep  = {values['force']:.10g}   a constant push above this makes the probe seep")
     print(f"  Y          = {values['y']:.10g}   probe height at the maximum")
     print(f"  a_mp       = {values['a_mp']:.10g}   probe-membrane overlap")
