@@ -77,6 +77,11 @@ def main(argv=None) -> int:
     except ValueError as err:
         print(f"jaxseep {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `jaxseep ... | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print("jaxseep: interrupted", file=sys.stderr)
         return 130
