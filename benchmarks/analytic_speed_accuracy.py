@@ -700,6 +700,78 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
     return result
 
 
+def _fmt_t(sec):
+    if sec >= 1e-3:
+        return f"{sec * 1e3:.3g} ms"
+    if sec >= 1e-6:
+        return f"{sec * 1e6:.3g} µs"
+    return f"{sec * 1e9:.3g} ns"
+
+
+def tables(data: dict) -> str:
+    """Markdown tables (accuracy, speed, Pareto) from a results dict / JSON."""
+    acc, spd, rows = data["accuracy"], data["speed"], data["pareto"]
+    t, ratios, its = spd["times_s"], spd["ratios"], spd["iterations"]
+    out = [f"Machine: {machine_line(data['machine'])}" + (" (quick run)" if data.get("quick") else ""), ""]
+    n_pts = next(iter(acc.values()))["n_points"]
+    out += [
+        f"**Accuracy** against the mpmath reference ({n_pts} log-uniform points: kmp/kmm 1e-6..1e6, "
+        "Rp/Rm 1e-2..1e2, Rm 1e-9..1e-1 m, kmm 1..1e8 N/m², with the box corners); gradient = max abs "
+        "error of the elasticities d ln F/d ln θ over all four fields "
+        f"({next(v['grad_n_points'] for v in acc.values() if 'grad_n_points' in v)} points):",
+        "",
+        "| law, method | dtype | max rel. err force | max rel. err a_mp | non-finite | unconverged | gradient err |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for v in acc.values():
+        g = f"{v['grad_max_abs_err_elasticity']:.1e}" if "grad_max_abs_err_elasticity" in v else "–"
+        out.append(f"| {v['law']}, {v['method']} | {v['dtype']} | {v['max_rel_err_force']:.1e} | "
+                   f"{v['max_rel_err_a_mp']:.1e} | {v['n_nonfinite']} | {v['n_unconverged']} | {g} |")
+    n = spd["n"]
+    out += [
+        "",
+        f"**Speed**, one jitted call on {n:,} parameter sets (min of {spd['rounds']} interleaved rounds; median in brackets):",
+        "",
+        "| what | time | ratio | target |",
+        "|---|---|---|---|",
+        f"| linear closed form, f64 (all outputs) | {_fmt_t(t['closed_linear_f64']['min'])} "
+        f"({_fmt_t(t['closed_linear_f64']['median'])}) | 1 | |",
+        f"| Hertz, safeguarded Newton, f64 (all outputs) | {_fmt_t(t['hertz_newton_f64']['min'])} "
+        f"({_fmt_t(t['hertz_newton_f64']['median'])}) | {ratios['hertz_over_closed']:.1f}x closed "
+        f"(paired median {ratios['hertz_over_closed_paired_median']:.1f}x) | <= 20x (goal 10x) |",
+        f"| Hertz gradient, all 4 fields (`jax.grad` of the summed force) | {_fmt_t(t['hertz_newton_f64_grad']['min'])} | "
+        f"{ratios['grad_over_value']:.2f}x its value | <= 3x |",
+    ]
+    if "jvp_over_value" in ratios:
+        out.append(f"| Hertz `jax.jvp`, all 4 tangents | {_fmt_t(t['hertz_newton_f64_jvp']['min'])} | "
+                   f"{ratios['jvp_over_value']:.2f}x its value | |")
+    out += [
+        f"| Hertz, f32 | {_fmt_t(t['hertz_newton_f32']['min'])} | {ratios['f32_over_f64_hertz']:.2f}x f64 | |",
+        f"| linear law by Newton, f64 | {_fmt_t(t['linear_newton_f64']['min'])} | "
+        f"{ratios['linear_newton_over_closed']:.1f}x closed | |",
+        f"| Hertz on a batch of easy entries only (<= {its['easy_batch_max']} iterations) | "
+        f"{_fmt_t(t['hertz_newton_f64_easy_batch']['min'])} | {ratios['easy_batch_over_closed']:.1f}x closed | |",
+    ]
+    if "public_api_over_kernel" in ratios:
+        out.append(f"| public `analytic.max_seepage` (validation + host check) | "
+                   f"{_fmt_t(t['hertz_public_api_f64']['min'])} | {ratios['public_api_over_kernel']:.2f}x the kernel | |")
+    out += [
+        "",
+        f"Newton iterations per entry (f64): mean {its['f64']['mean']:.1f}, median {its['f64']['median']:.0f}, "
+        f"p99 {its['f64']['p99']:.0f}, max {its['f64']['max']}; the vectorised loop runs until the slowest entry is done.",
+        "",
+        "**Pareto**: time per solve against max relative error of max Fseep (Hertz law unless said; "
+        "gradient rows: error of d ln F/d ln θ):",
+        "",
+        "| method | time per solve | max rel. error | points (error) |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(f"| {r['label']}{' [' + r['kind'] + ']' if r['kind'] == 'gradient' else ''} | "
+                   f"{_fmt_t(r['seconds_per_solve'])} | {r['max_rel_err']:.1e} | {r['n_error_points']} |")
+    return "\n".join(out) + "\n"
+
+
 def replot(json_path) -> str:
     """Redraw the PNG next to a JSON written by :func:`run`."""
     import json
@@ -716,8 +788,13 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description="analytic speed/accuracy suite (or: python -m benchmarks --only analytic_speed_accuracy)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--replot", metavar="JSON", help="only redraw the PNG from a results JSON")
+    ap.add_argument("--table", metavar="JSON", help="only print the markdown tables of a results JSON")
     args = ap.parse_args()
-    if args.replot:
+    if args.table:
+        import json
+
+        print(tables(json.loads(open(args.table).read())))
+    elif args.replot:
         print(replot(args.replot))
     else:
         run(quick=args.quick)
