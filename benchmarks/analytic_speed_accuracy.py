@@ -601,14 +601,14 @@ def plot(rows, path, mach_line):
     trans = matplotlib.transforms.blended_transform_factory(ax.transData, ax.transAxes)
     for xv, ls, text in ((1e-12, "--", "f64 target 1e-12 "), (1e-5, ":", "f32 target 1e-5 ")):
         ax.axvline(xv, color="k", ls=ls, lw=0.8)
-        ax.text(xv, 0.42, text, transform=trans, fontsize=8, rotation=90, va="center", ha="right")
+        ax.text(xv, 1.005, text.strip(), transform=trans, fontsize=8, va="bottom", ha="center")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(ERR_FLOOR / 3, 10)
     ax.set_xlabel("max relative error of max Fseep vs mpmath (gradients: max abs error of d ln F/d ln θ)")
     ax.set_ylabel("time per solve [s]  (batched: batch time / batch size)")
     ax.set_title("Three-particle max seepage force: time per solve vs max error\n"
-                 "filled = value, open = gradient (all 4 params); Hertz law unless 'linear'", fontsize=10)
+                 "filled = value, open = gradient (all 4 params); Hertz law unless 'linear'", fontsize=10, pad=16)
     ax.grid(True, which="major", alpha=0.3)
     fig.text(0.01, 0.005, mach_line, fontsize=7, color="0.35")
     fig.tight_layout(rect=(0, 0.02, 1, 1))
