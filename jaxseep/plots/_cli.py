@@ -68,10 +68,10 @@ def _lever_line(name, advice, step, rp):
     line = (f"{verb} {name} by {100 * step:g}% raises max Fseep by {change:.3g}% "
             f"(elasticity {e:+.3f})\n       ")
     if name in _LIMIT_NAMES:
-        line += f"{verb} {name} can at most raise it {gain:.3g}x ({_LIMIT_NAMES[name]})"
+        line += f"{verb} {name} can at most raise it {gain:.4g}x ({_LIMIT_NAMES[name]})"
     elif name == "rm":
         best = float(advice.best_rm)
-        line += (f"the best rm is {best:.4g} (rm/rp = {best / rp:.3g}), {gain:.3g}x today's "
+        line += (f"the best rm is {best:.4g} (rm/rp = {best / rp:.3g}), {gain:.4g}x today's "
                  f"force; past it a larger rm lowers max Fseep (claims C2/C6 turn there)")
     else:
         line += ("no bound: max Fseep keeps growing with rp (C1, ~ rp for large rp); "

@@ -1,0 +1,96 @@
+"""Execute every notebook in notebooks/ top to bottom, each within its own time budget.
+
+The budget (seconds, whole notebook) is read from the notebook's metadata ``jaxseep.timeout_s``
+(default :data:`DEFAULT_TIMEOUT_S`). The kernel is this interpreter (a temporary kernelspec that
+points at ``sys.executable``), so the notebooks run against the package under test.
+"""
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+DEFAULT_TIMEOUT_S = 300
+KERNEL = "jaxseep-test-python"
+
+
+class NotebookTimeout(Exception):
+    pass
+
+
+@pytest.fixture(scope="module")
+def kernel_name(tmp_path_factory, monkeypatch_module):
+    root = tmp_path_factory.mktemp("jupyter")
+    spec = root / "kernels" / KERNEL
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "jaxseep tests", "language": "python",
+    }))
+    monkeypatch_module.setenv("JUPYTER_PATH", str(root))
+    monkeypatch_module.setenv("JAX_PLATFORMS", "cpu")
+    monkeypatch_module.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    return KERNEL
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    mp = pytest.MonkeyPatch()
+    yield mp
+    mp.undo()
+
+
+def _budget(nb) -> float:
+    return float(nb.metadata.get("jaxseep", {}).get("timeout_s", DEFAULT_TIMEOUT_S))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_executes(path, kernel_name):
+    nb = nbformat.read(path, as_version=4)
+    budget = _budget(nb)
+    client = nbclient.NotebookClient(
+        nb, kernel_name=kernel_name, timeout=int(budget), resources={"metadata": {"path": str(path.parent)}},
+    )
+
+    def on_alarm(signum, frame):
+        raise NotebookTimeout(f"{path.name} did not finish within its {budget:g} s budget")
+
+    previous = signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(int(budget) + 1)
+    start = time.perf_counter()
+    try:
+        client.execute()
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    elapsed = time.perf_counter() - start
+    assert elapsed < budget, f"{path.name}: {elapsed:.0f} s, budget {budget:g} s"
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+              if o.get("output_type") == "error"]
+    assert not errors
+
+
+def test_there_are_notebooks():
+    assert any(p.name.startswith("01_") for p in NOTEBOOKS)
+
+
+def test_notebook_01_shows_figures(kernel_name, tmp_path):
+    """The paper's figures render inline (the Figure objects of jaxseep.plots display as PNG)."""
+    path = next(p for p in NOTEBOOKS if p.name.startswith("01_"))
+    nb = nbformat.read(path, as_version=4)
+    keep = [c for c in nb.cells if c.cell_type == "code"]
+    # setup cell + one figure cell: cheap, and checks the display path the notebook relies on
+    nb.cells = [keep[0], nbformat.v4.new_code_cell("plots.fig5()")]
+    nbclient.NotebookClient(nb, kernel_name=kernel_name, timeout=120).execute()
+    outputs = nb.cells[1].outputs
+    assert any("image/png" in o.get("data", {}) for o in outputs)
