@@ -772,6 +772,28 @@ def tables(data: dict) -> str:
     return "\n".join(out) + "\n"
 
 
+README_START = "<!-- analytic results: "
+README_END = "<!-- end analytic results -->"
+
+
+def update_readme(json_path, readme=None) -> str:
+    """Rewrite the analytic block of ``benchmarks/README.md`` (between its markers) from a JSON."""
+    import json
+
+    readme = readme or os.path.join(os.path.dirname(os.path.abspath(__file__)), "README.md")
+    text = open(readme).read()
+    i, j = text.index(README_START), text.index(README_END)
+    block = (
+        "<!-- analytic results: python -m benchmarks.analytic_speed_accuracy --readme "
+        "benchmarks/results/analytic_speed_accuracy.json -->\n### analytic_speed_accuracy\n\n"
+        + tables(json.loads(open(json_path).read()))
+        + "\n![time per solve vs max relative error](results/analytic_speed_accuracy.png)\n"
+    )
+    with open(readme, "w") as fh:
+        fh.write(text[:i] + block + text[j:])
+    return readme
+
+
 def replot(json_path) -> str:
     """Redraw the PNG next to a JSON written by :func:`run`."""
     import json
@@ -789,8 +811,11 @@ if __name__ == "__main__":
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--replot", metavar="JSON", help="only redraw the PNG from a results JSON")
     ap.add_argument("--table", metavar="JSON", help="only print the markdown tables of a results JSON")
+    ap.add_argument("--readme", metavar="JSON", help="only rewrite the results block of benchmarks/README.md")
     args = ap.parse_args()
-    if args.table:
+    if args.readme:
+        print(update_readme(args.readme))
+    elif args.table:
         import json
 
         print(tables(json.loads(open(args.table).read())))
