@@ -11,12 +11,21 @@ import numpy as np
 
 from jaxseep import analytic
 from jaxseep.analytic import Params
-from jaxseep.plots._style import LIMIT_STYLE, colours, figure, label_panels, ratio_label, to_numpy
+from jaxseep.plots._style import (
+    LIMIT_STYLE,
+    colours,
+    figure,
+    label_panels,
+    ratio_label,
+    solve_together,
+    to_numpy,
+)
 
 STIFFNESS_RATIOS = (0.1, 0.3, 1.0, 3.0, 10.0)
 RADIUS_RATIOS = (0.5, 1.0, 1.5, 2.0)
 SIZE_CURVE_STIFFNESS = (0.1, 1.0, 10.0)
 LIMIT_RADIUS_RATIOS = (0.5, 1.0, 2.0)
+BRANCH_BATCH = 16  # curves per sample_branch call (padded): shared with Figs. 7 and 9
 
 
 def branch_figure(
@@ -39,17 +48,21 @@ def branch_figure(
     k = jnp.asarray(stiffness_ratios, float)
     r = jnp.asarray(radius_ratios, float)
 
-    # one vectorised call per family of curves
-    by_k = analytic.sample_branch(Params(k, 1.0, 1.0, 1.0), law, num)
-    max_k = analytic.max_seepage(Params(k, 1.0, 1.0, 1.0), law)
-    by_r = analytic.sample_branch(Params(1.0, 1.0, 1.0, r), law, num)
-    max_r = analytic.max_seepage(Params(1.0, 1.0, 1.0, r), law)
+    # one solver call for all the curves, one for all the maxima (solve_together)
     r_axis = jnp.logspace(-1, 1, 121)
     ks = jnp.asarray(size_curve_stiffness, float)[:, None]
-    max_vs_r = analytic.max_seepage(Params(ks, 1.0, 1.0, r_axis), law).force
     k_axis = jnp.logspace(-2, 3, 151)
     rl = jnp.asarray(limit_radius_ratios, float)[:, None]
-    max_vs_k = analytic.max_seepage(Params(k_axis, 1.0, 1.0, rl), law).force
+    by_k, by_r = solve_together(
+        analytic.sample_branch, [Params(k, 1.0, 1.0, 1.0), Params(1.0, 1.0, 1.0, r)], law, num,
+        min_batch=BRANCH_BATCH)
+    max_k, max_r, max_vs_r, max_vs_k = solve_together(
+        analytic.max_seepage,
+        [Params(k, 1.0, 1.0, 1.0), Params(1.0, 1.0, 1.0, r), Params(ks, 1.0, 1.0, r_axis),
+         Params(k_axis, 1.0, 1.0, rl)],
+        law,
+    )
+    max_vs_r, max_vs_k = max_vs_r.force, max_vs_k.force
     limit = analytic.max_seepage_rigid_contact(Params(1.0, 1.0, 1.0, rl[:, 0])).force
 
     fig, axes = figure(2, 3)

@@ -14,7 +14,15 @@ import numpy as np
 
 from jaxseep import analytic
 from jaxseep.analytic import Params
-from jaxseep.plots._style import LIMIT_STYLE, colours, figure, label_panels, ratio_label, to_numpy
+from jaxseep.plots._style import (
+    LIMIT_STYLE,
+    colours,
+    figure,
+    label_panels,
+    ratio_label,
+    solve_together,
+    to_numpy,
+)
 
 FIG4_STIFFNESS = (0.1, 1.0, 10.0, 100.0)
 FIG4_RADIUS = (0.5, 1.0, 2.0)
@@ -31,13 +39,13 @@ def fig4(law="linear", *, stiffness_ratios=FIG4_STIFFNESS, radius_ratios=FIG4_RA
     """
     k = jnp.asarray(stiffness_ratios, float)
     x = jnp.logspace(-1, 3, 161)  # Rm/Rp
-    f_a = analytic.max_seepage(Params(k[:, None], 1.0, x, 1.0), law).force
     best = analytic.best_radius(Params(k, 1.0, 1.0, 1.0), law, "rm")
     rigid = analytic.max_seepage_rigid_contact(Params(1.0, 1.0, x, 1.0)).force
 
     r = jnp.asarray(radius_ratios, float)
     q = jnp.logspace(-2, 3, 151)  # kmm/kmp
-    f_b = analytic.max_seepage(Params(1.0, q, 1.0, r[:, None]), law).force
+    f_a, f_b = (m.force for m in solve_together(
+        analytic.max_seepage, [Params(k[:, None], 1.0, x, 1.0), Params(1.0, q, 1.0, r[:, None])], law))
     limit = analytic.max_seepage_rigid_membrane(Params(1.0, 1.0, 1.0, r), law).force
 
     fig, axes = figure(1, 2, width=4.6, height=3.6)
@@ -76,7 +84,7 @@ def fig5(law="linear", *, radius: float = SI_RADIUS, stiffness: float = SI_STIFF
     """
     kmp = stiffness * jnp.logspace(0, 2, 81)
     kmm = stiffness * jnp.asarray(factors, float)
-    out = analytic.max_seepage(Params(kmp, kmm[:, None], radius, radius), law)
+    (out,) = solve_together(analytic.max_seepage, [Params(kmp, kmm[:, None], radius, radius)], law)
     f, fr = to_numpy(out.force, out.f_resist)
     fig, axes = figure(1, 2, width=4.6, height=3.6)
     ax_a, ax_b = axes[0]
@@ -98,7 +106,7 @@ def fig6(law="linear", *, probe_radius: float = SI_RADIUS, stiffness: float = SI
     shrinks (C6) — and also, beyond the optimum ``Rm*`` (dotted, :func:`best_radius`), as it grows.
     """
     rm = probe_radius * jnp.logspace(np.log10(0.05), np.log10(50.0), 121)
-    out = analytic.max_seepage(Params(stiffness, stiffness, rm, probe_radius), law)
+    (out,) = solve_together(analytic.max_seepage, [Params(stiffness, stiffness, rm, probe_radius)], law)
     best = analytic.best_radius(Params(stiffness, stiffness, probe_radius, probe_radius), law, "rm")
     f, fr, x = to_numpy(out.force, out.f_resist, rm)
     r_star = float(best.radius)

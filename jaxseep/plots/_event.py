@@ -18,7 +18,8 @@ from matplotlib.patches import Circle
 from jaxseep import analytic
 from jaxseep.analytic import Params
 from jaxseep.contact import get_law
-from jaxseep.plots._style import colours, figure, to_numpy
+from jaxseep.plots._branch import BRANCH_BATCH
+from jaxseep.plots._style import colours, figure, solve_together, to_numpy
 
 CASES = ("rigid contact", "rigid membrane", "equal stiffnesses")
 COLOURS = {"f_mp": "tab:red", "f_resist": "tab:green", "f_seep": "tab:blue"}
@@ -80,7 +81,7 @@ def _draw(ax, rm, rp, state, scale, colour_m, colour_p):
         ax.arrow(0.0, top + length, 0.0, -length, color=COLOURS["f_seep"], **arrow)
 
 
-def fig7(law="linear", *, radius_ratio: float = 1.0, stiffness: float = 1.0, num: int = 512):
+def fig7(law="linear", *, radius_ratio: float = 1.0, stiffness: float = 1.0, num: int = 256):
     """Paper Fig. 7: the three particles at five stages of a seepage event, with force vectors.
 
     Rows: a) rigid contact, b) rigid membrane, c) equal stiffnesses (``kmp = kmm = stiffness``);
@@ -93,9 +94,9 @@ def fig7(law="linear", *, radius_ratio: float = 1.0, stiffness: float = 1.0, num
     tops = [
         analytic.max_seepage_rigid_contact(p),
         analytic.max_seepage_rigid_membrane(p, law),
-        analytic.max_seepage(p, law),
+        solve_together(analytic.max_seepage, [p], law)[0],
     ]
-    branch = analytic.sample_branch(p, law, num)
+    (branch,) = solve_together(analytic.sample_branch, [p], law, num, min_batch=BRANCH_BATCH)
     y_dense = np.linspace(0.0, y_c, num)
     stages, curves = [], []
     for case, top in zip(CASES, tops):
