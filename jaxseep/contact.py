@@ -91,9 +91,7 @@ class PowerLaw:
         base = jnp.maximum(force, 0.0) / (k * self._reff_factor(reff))
         if self.n == 1.0:
             return base
-        if self.n == 1.5:
-            return jnp.cbrt(base * base)
-        return base ** (1.0 / self.n)
+        return base ** (1.0 / self.n)  # jnp.cbrt is ~3x slower than pow on CPU
 
     def _reff_factor(self, reff):
         e = 2.0 - self.n

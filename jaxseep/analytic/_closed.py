@@ -49,15 +49,18 @@ def linear_argmax(k, r, pore: Pore = PAIR):
     return pore.rho * (clearance(pore, r) - pore.r0 * w) / (pore.rho + c)
 
 
-def rigid_membrane_v(law: PowerLaw, r, pore: Pore = PAIR):
-    """``v = u - 1`` at the maximum of the rigid-membrane limit (kmm -> inf) for a power law."""
+def rigid_membrane_v(law: PowerLaw, r, pore: Pore = PAIR, w=None):
+    """``v = u - 1`` at the maximum of the rigid-membrane limit (kmm -> inf) for a power law.
+
+    ``w``, if given, is ``cbrt_u0_minus_one(r, pore)`` (the linear law's answer), already computed.
+    """
     n = law.n
     if n == 1.0:
-        return cbrt_u0_minus_one(r, pore)
+        return cbrt_u0_minus_one(r, pore) if w is None else w
     rhs = clearance(pore, r) / pore.r0  # U0 - 1
     p = (1.0 - n) / n
     q = (1.0 + rhs) / n
-    t = jnp.cbrt(0.5 * q + jnp.sqrt(0.25 * q * q + p * p * p / 27.0))
+    t = (0.5 * q + jnp.sqrt(0.25 * q * q + p * p * p / 27.0)) ** (1.0 / 3.0)  # > 0; polished below
     v = t - p / (3.0 * t) - 1.0
     for _ in range(2):
         g = ((n * v + 3.0 * n) * v + (2.0 * n + 1.0)) * v - rhs

@@ -79,6 +79,7 @@ def _kernels(law: PowerLaw, pore: Pore):
     """Residuals and brackets of the two root problems, built once per (hashable) law and pore."""
 
     def upper(k, r):
+        """``min(D, f^-1(rho D))``: there ``u <= 1``, past the end of the branch."""
         d = eq.clearance(pore, r)
         return jnp.minimum(d, law.overlap(k, eq.reduced_radius(r), pore.rho * d))
 
@@ -87,8 +88,9 @@ def _kernels(law: PowerLaw, pore: Pore):
 
     def stationarity_bracket(k, r):
         d = eq.clearance(pore, r)
-        a_membrane = d - pore.r0 * _closed.rigid_membrane_v(law, r, pore)
-        f_contact = pore.rho * (d - pore.r0 * _closed.cbrt_u0_minus_one(r, pore))
+        w = _closed.cbrt_u0_minus_one(r, pore)
+        a_membrane = d - pore.r0 * _closed.rigid_membrane_v(law, r, pore, w)
+        f_contact = pore.rho * (d - pore.r0 * w)
         a_contact = law.overlap(k, eq.reduced_radius(r), f_contact)
         guess = a_membrane * a_contact / (a_membrane + a_contact)  # exact for the linear law
         return jnp.zeros_like(k), upper(k, r), guess
