@@ -37,7 +37,7 @@ def _figures(args) -> int:
     from jaxseep.plots import save_figures
 
     start = time.perf_counter()
-    written = save_figures(args.out, only=only, fmt=args.format, dpi=args.dpi)
+    written = save_figures(args.out, only=only, fmt=args.format, dpi=args.dpi, palette=args.palette)
     total = time.perf_counter() - start
     if args.json:
         print_json({"files": [p for _, p, _ in written],
@@ -126,6 +126,8 @@ def register(subparsers) -> None:
     p.add_argument("--only", default=None, help="comma-separated figure numbers, e.g. 3,8")
     p.add_argument("--format", default="png", choices=_FORMATS, help="file format (png)")
     p.add_argument("--dpi", type=positive_float("dpi"), default=100.0, help="resolution (100)")
+    p.add_argument("--palette", action="store_true",
+                   help="128-colour palette PNGs, ~4x smaller (used for docs/figures)")
     p.add_argument("--json", action="store_true", help="print the files written as JSON")
     p.set_defaults(func=_figures)
 

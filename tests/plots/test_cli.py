@@ -17,6 +17,14 @@ def test_figures_only_writes_the_requested_files(tmp_path, capsys):
     assert (tmp_path / "fig5.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_figures_palette_png_is_small(tmp_path):
+    from PIL import Image
+
+    assert main(["figures", "--out", str(tmp_path), "--only", "5", "--palette"]) == 0
+    with Image.open(tmp_path / "fig5.png") as image:
+        assert image.mode == "P" and image.size == (920, 360)  # 9.2 x 3.6 in at 100 dpi
+
+
 def test_figures_svg(tmp_path):
     assert main(["figures", "--out", str(tmp_path), "--only", "fig6", "--format", "svg"]) == 0
     assert (tmp_path / "fig6.svg").read_text().lstrip().startswith(("<?xml", "<svg"))
