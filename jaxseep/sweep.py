@@ -1,0 +1,177 @@
+"""Vectorised sweeps over parameter grids, sharded over every available device.
+
+``sweep_max_seepage(kmp=..., kmm=..., rm=..., rp=...)`` takes each parameter as a scalar or a 1D
+array of values (an axis of the grid), solves every point of the grid in one jitted call and
+returns a :class:`SweepResult`: the axes by name and every output as an array over them.
+
+The batch axis is sharded with ``jax.sharding``: a one-axis :class:`~jax.sharding.Mesh` named
+``"batch"`` over ``jax.devices()`` and a :class:`~jax.sharding.NamedSharding` that splits the
+flattened grid across it, so the same call uses every GPU of a host, or every host of a
+``jax.distributed`` job. On CPU, ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` makes four
+devices to test it with; results are identical to the unsharded run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Callable, Dict, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from jaxseep.analytic import _solve
+from jaxseep.analytic._equilibrium import get_pore
+from jaxseep.analytic._params import Params, check_law, check_params
+
+__all__ = ["SweepResult", "batch_mesh", "shard_map_batch", "sweep_max_seepage"]
+
+_OUTPUTS = tuple(f for f in _solve.MaxSeepage._fields)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    """A labelled grid: ``axes[name]`` are the swept values, ``values[out]`` has one dimension per axis."""
+
+    axes: Dict[str, np.ndarray]
+    values: Dict[str, np.ndarray]
+    fixed: Dict[str, float]
+    devices: int
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.values[name]
+
+    def to_json(self) -> dict:
+        """Plain lists, for ``json.dumps`` (non-finite values become ``None``)."""
+
+        def clean(a):
+            a = np.asarray(a, dtype=float)
+            return np.where(np.isfinite(a), a, np.nan).tolist()
+
+        out = {
+            "axes": {k: np.asarray(v).tolist() for k, v in self.axes.items()},
+            "fixed": self.fixed,
+            "devices": self.devices,
+            "values": {k: clean(v) if v.dtype != bool else v.tolist() for k, v in self.values.items()},
+        }
+        return _nan_to_none(out)
+
+    def plot(self, output: str = "force", ax=None, **kwargs):
+        """A line (one axis) or a log–log colour map (two axes) of ``values[output]``."""
+        import matplotlib.pyplot as plt
+
+        names = list(self.axes)
+        data = np.asarray(self.values[output], dtype=float)
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(5, 4), layout="constrained")
+        else:
+            fig = ax.figure
+        if len(names) == 1:
+            ax.loglog(self.axes[names[0]], data, **kwargs)
+            ax.set_xlabel(names[0])
+            ax.set_ylabel(output)
+        elif len(names) == 2:
+            x, y = self.axes[names[1]], self.axes[names[0]]
+            mesh = ax.pcolormesh(x, y, np.log10(data), shading="auto", **kwargs)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(names[1])
+            ax.set_ylabel(names[0])
+            fig.colorbar(mesh, ax=ax, label=f"log10 {output}")
+        else:
+            raise ValueError(f"output: can plot one or two swept axes, this sweep has {len(names)}")
+        return fig
+
+
+def _nan_to_none(obj):
+    if isinstance(obj, dict):
+        return {k: _nan_to_none(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_nan_to_none(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def batch_mesh(devices: Optional[Sequence] = None) -> Mesh:
+    """A one-axis mesh named ``"batch"`` over ``devices`` (default: all of ``jax.devices()``)."""
+    devices = list(jax.devices() if devices is None else devices)
+    return Mesh(np.array(devices), ("batch",))
+
+
+def shard_map_batch(fn: Callable, *arrays, mesh: Optional[Mesh] = None):
+    """Apply a batched, jitted ``fn`` to ``arrays`` with the batch axis split over ``mesh``.
+
+    Pads the batch to a multiple of the device count (repeating the first entry), places each
+    array with ``NamedSharding(mesh, PartitionSpec("batch"))``, calls ``fn`` (pass a
+    ``jax.jit``-ed function, created once, so that repeated sweeps reuse its compilation) and
+    strips the padding from every output leaf. ``fn`` maps arrays of shape ``(B, ...)`` to a
+    pytree of arrays with leading dimension ``B``; XLA partitions it along the batch.
+    """
+    mesh = batch_mesh() if mesh is None else mesh
+    n_dev = mesh.devices.size
+    n = int(np.shape(arrays[0])[0])
+    pad = (-n) % n_dev
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+
+    def place(a):
+        a = jnp.asarray(a)
+        if pad:
+            a = jnp.concatenate([a, jnp.repeat(a[:1], pad, axis=0)], axis=0)
+        return jax.device_put(a, sharding)
+
+    placed = [place(a) for a in arrays]
+    out = fn(*placed)
+    return jax.tree_util.tree_map(lambda x: x[:n], out)
+
+
+def _axis(name, value):
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim > 1:
+        raise ValueError(f"{name}: give a scalar or a 1D array of values, got shape {arr.shape}")
+    return arr
+
+
+def sweep_max_seepage(*, kmp, kmm, rm, rp, law="linear", pore=2, outputs: Sequence[str] = ("force", "converged"),
+                      devices: Optional[Sequence] = None) -> SweepResult:
+    """Max seepage force (SPEC §1) over the grid spanned by the 1D parameters; sharded batch.
+
+    Example: ``sweep_max_seepage(kmp=np.logspace(3, 7, 200), kmm=1e5, rm=1e-6,
+    rp=np.linspace(0.2e-6, 3e-6, 100))`` returns ``values["force"]`` of shape ``(200, 100)``.
+    """
+    law = check_law(law)
+    pore = get_pore(pore)
+    for o in outputs:
+        if o not in _OUTPUTS:
+            raise ValueError(f"outputs: unknown output {o!r}; choose from {_OUTPUTS}")
+    given = {"kmp": _axis("kmp", kmp), "kmm": _axis("kmm", kmm), "rm": _axis("rm", rm), "rp": _axis("rp", rp)}
+    for name, values in given.items():  # each axis on its own: the axes span a grid together
+        check_params(Params(**{k: (values if k == name else 1.0) for k in Params._fields}))
+    axes = {k: v for k, v in given.items() if v.ndim == 1}
+    fixed = {k: float(v) for k, v in given.items() if v.ndim == 0}
+    shape = tuple(len(v) for v in axes.values())
+    grids = np.meshgrid(*axes.values(), indexing="ij") if axes else []
+    flat = {k: g.ravel() for k, g in zip(axes, grids)}
+    n = int(np.prod(shape)) if shape else 1
+    columns = [flat[k] if k in flat else np.full(n, given[k]) for k in Params._fields]
+    mesh = batch_mesh(devices)
+    out = shard_map_batch(_jitted_kernel(law, pore, tuple(outputs)), *columns, mesh=mesh)
+    values = {o: np.asarray(v).reshape(shape) for o, v in zip(outputs, out)}
+    if "converged" in values and not values["converged"].all():
+        import warnings
+
+        warnings.warn(f"sweep_max_seepage: {int((~values['converged']).sum())} grid points did not converge",
+                      _solve.SeepageWarning, stacklevel=2)
+    return SweepResult(axes=axes, values=values, fixed=fixed, devices=int(mesh.devices.size))
+
+
+@functools.lru_cache(maxsize=None)
+def _jitted_kernel(law, pore, outputs):
+    return jax.jit(functools.partial(_kernel, law=law, pore=pore, outputs=outputs))
+
+
+def _kernel(kmp, kmm, rm, rp, *, law, pore, outputs):
+    m = _solve._max_seepage(Params(kmp, kmm, rm, rp), law, "auto", pore)
+    return tuple(getattr(m, o) for o in outputs)
