@@ -51,6 +51,22 @@ def _cores():
         return os.cpu_count()
 
 
+def _git() -> dict:
+    """Commit of the checkout and whether the package sources differ from it (numbers measured on
+    uncommitted code are marked)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "jaxseep"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {"git_commit": head, "jaxseep_sources_modified": bool(dirty)} if head else {}
+
+
 def machine() -> dict:
     """A description of the machine and the software stack the numbers were measured on."""
     import numpy
@@ -79,15 +95,19 @@ def machine() -> dict:
             info[mod] = __import__(mod).__version__
         except ImportError:
             pass
+    info.update(_git())
     return info
 
 
 def machine_line(info: dict | None = None) -> str:
     """One line for tables: CPU, cores, memory, versions, date."""
     m = info or machine()
+    commit = ""
+    if m.get("git_commit"):
+        commit = f"; jaxseep {m['git_commit']}" + ("+modified" if m.get("jaxseep_sources_modified") else "")
     return (
         f"{m['cpu']}, {m['cores']} cores, {m['memory_gib']} GiB; jax {m.get('jax', '?')}, "
-        f"numpy {m['numpy']}; {m['date_utc']}"
+        f"numpy {m['numpy']}; {m['date_utc']}{commit}"
     )
 
 

@@ -665,8 +665,8 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
         "f64_all_converged": all(v["n_unconverged"] == 0 for v in f64),
         "f32_all_finite": all(v["n_nonfinite"] == 0 for v in f32),
         "f32_max_rel_err_force<=1e-5": max(v["max_rel_err_force"] for v in f32) <= TARGETS["f32_max_rel_err"],
-        "hertz_1e6_over_closed<=20": spd["ratios"]["hertz_over_closed"] <= TARGETS["hertz_over_closed"],
-        "hertz_1e6_over_closed<=10 (goal)": spd["ratios"]["hertz_over_closed"] <= TARGETS["hertz_over_closed_goal"],
+        "hertz_batch_over_closed<=20": spd["ratios"]["hertz_over_closed"] <= TARGETS["hertz_over_closed"],
+        "hertz_batch_over_closed<=10 (goal)": spd["ratios"]["hertz_over_closed"] <= TARGETS["hertz_over_closed_goal"],
         "grad_over_value<=3": spd["ratios"]["grad_over_value"] <= TARGETS["grad_over_value"],
     }
     for key, ok in checks.items():
