@@ -9,6 +9,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -65,14 +66,18 @@ def test_notebook_executes(path, kernel_name):
     def on_alarm(signum, frame):
         raise NotebookTimeout(f"{path.name} did not finish within its {budget:g} s budget")
 
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.alarm(int(budget) + 1)
+    # a hard stop for the whole notebook (nbclient's own timeout is per cell), where possible
+    alarm = hasattr(signal, "SIGALRM") and threading.current_thread() is threading.main_thread()
+    if alarm:
+        previous = signal.signal(signal.SIGALRM, on_alarm)
+        signal.alarm(int(budget) + 1)
     start = time.perf_counter()
     try:
         client.execute()
     finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
+        if alarm:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous)
     elapsed = time.perf_counter() - start
     assert elapsed < budget, f"{path.name}: {elapsed:.0f} s, budget {budget:g} s"
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])

@@ -151,7 +151,9 @@ def _best_radius(params: Params, law, which: str, pore) -> RadiusOptimum:
         return _elasticity(_with(params, index, jnp.exp(s)), law, pore, index)
 
     e_lo, e_hi = slope(lo), slope(hi)
-    bounded = (e_lo > 0) & (e_hi < 0)
+    # Not rising at the top: falling, or NaN where the probe passes a 3D pore untouched (F = 0);
+    # the bisection below treats NaN the same way (as "past the optimum").
+    bounded = (e_lo > 0) & ~(e_hi >= 0)
 
     def step(_, bracket):
         a, b = bracket
@@ -177,7 +179,8 @@ def best_radius(params: Params, law="linear", which: str = "rm", *, pore=2) -> R
     ``other * SPAN * max(1, ratio)`` (``other`` the other radius; ``ratio`` ``kmp/kmm`` for ``rm``,
     ``kmm/kmp`` for ``rp``). Where it changes sign from + to - the force has an interior maximum,
     located by bisection of ``e`` in ``ln x``; where it stays positive the force keeps growing
-    (no bound, ``bounded=False``). Result (module docstring): ``Rm`` always has an interior
+    (no bound, ``bounded=False``). For a 3D pore (``pore >= 3``) a large ``Rm`` (or small ``Rp``)
+    opens the pore until the probe passes untouched (``F = 0``): that side counts as falling. Result (module docstring): ``Rm`` always has an interior
     optimum for finite ``kmp/kmm``; ``Rp`` never does (C1 holds to ``Rp -> inf``).
     """
     law = check_law(law)

@@ -55,6 +55,10 @@ def _finite_or_none(x):
     return x if math.isfinite(x) else None
 
 
+def _factor(gain: float) -> str:
+    return f"{gain:.6g}x" if gain < 1.01 else f"{gain:.4g}x"
+
+
 _LIMIT_NAMES = {"kmp": "the rigid-contact limit kmp -> inf, (14)",
                 "kmm": "the rigid-membrane limit kmm -> inf, (12)"}
 
@@ -65,13 +69,17 @@ def _lever_line(name, advice, step, rp):
     verb = "raising" if d > 0 else "lowering"
     change = 100.0 * (float(getattr(advice.step_gain, name)) - 1.0)
     gain = float(getattr(advice.max_gain, name))
-    line = (f"{verb} {name} by {100 * step:g}% raises max Fseep by {change:.3g}% "
+    effect = "raises" if change >= 0 else "lowers"  # a step can overshoot the optimal rm
+    line = (f"{verb} {name} by {100 * step:g}% {effect} max Fseep by {abs(change):.3g}% "
             f"(elasticity {e:+.3f})\n       ")
     if name in _LIMIT_NAMES:
-        line += f"{verb} {name} can at most raise it {gain:.4g}x ({_LIMIT_NAMES[name]})"
+        line += f"{verb} {name} can at most raise it {_factor(gain)} ({_LIMIT_NAMES[name]})"
+    elif name == "rm" and not math.isfinite(gain):
+        line += (f"no optimum in rm/rp from 1e-4 to 1e4 x max(1, kmp/kmm): max Fseep keeps "
+                 f"growing as rm {'grows' if d > 0 else 'shrinks'}")
     elif name == "rm":
         best = float(advice.best_rm)
-        line += (f"the best rm is {best:.4g} (rm/rp = {best / rp:.3g}), {gain:.4g}x today's "
+        line += (f"the best rm is {best:.4g} (rm/rp = {best / rp:.3g}), {_factor(gain)} today's "
                  f"force; past it a larger rm lowers max Fseep (claims C2/C6 turn there)")
     else:
         line += ("no bound: max Fseep keeps growing with rp (C1, ~ rp for large rp); "
@@ -87,13 +95,18 @@ def _advise(args) -> int:
     if not 0 < step < 1:
         raise ValueError(f"--step: must be a percentage between 0 and 100, got {args.step:g}")
     params = params_from_args(args)
-    advice = analytic.advise(params, args.law, step)
+    pore = getattr(args, "pore", 2)
+    advice = analytic.advise(params, args.law, step, pore=pore)
     if not math.isfinite(float(advice.force)):
         raise ValueError("the solver did not converge for these parameters")
+    if float(advice.force) == 0.0:
+        raise ValueError("the probe is smaller than the pore and passes without touching "
+                         "(max Fseep = 0): there is no force to raise")
     ranking = sorted(LEVERS, key=lambda n: -float(getattr(advice.step_gain, n)))
     if args.json:
         print_json({
             "law": args.law,
+            "pore": pore,
             "force": float(advice.force),
             "step_percent": args.step,
             "elasticity": {n: float(getattr(advice.elasticity, n)) for n in LEVERS},
@@ -104,7 +117,9 @@ def _advise(args) -> int:
             "ranking": ranking,
         })
         return 0
-    print(f"max Fseep = {float(advice.force):.4g} ({args.law} contact law, units of the inputs)")
+    where = "" if pore == 2 else f", pore of {pore} membrane particles"
+    print(f"max Fseep = {float(advice.force):.4g} ({args.law} contact law{where}, "
+          "units of the inputs)")
     print(f"levers, most effective per percent first ({args.step:g}% change of one at a time):")
     for i, name in enumerate(ranking, 1):
         print(f"  {i}. {_lever_line(name, advice, step, args.rp)}")

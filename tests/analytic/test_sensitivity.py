@@ -155,3 +155,19 @@ def test_invalid_inputs():
         analytic.sensitivity(Params(1.0, 1.0, -1.0, 1.0))
     with pytest.raises(ValueError, match="which"):
         analytic.best_radius(Params(1.0, 1.0, 1.0, 1.0), "linear", "kmp")
+
+
+def test_stiffness_crossover_line_linear():
+    """C3/C4 made quantitative: e_kmp = e_kmm = 1/2 exactly on kmp/kmm = 1 + Rm/Rp (linear law)."""
+    r = jnp.array([0.2, 1.0, 5.0])
+    s = analytic.sensitivity(Params(1.0 + 1.0 / r, 1.0, 1.0, r), "linear")
+    np.testing.assert_allclose(s.kmp, 0.5, rtol=1e-12)
+
+
+def test_best_membrane_radius_of_a_3d_pore():
+    """pore >= 3: a large Rm opens the pore until the probe passes (F = 0); the optimum remains."""
+    best = analytic.best_radius(Params(1.0, 1.0, 1.0, 1.0), "linear", "rm", pore=4)
+    assert bool(best.bounded) and 0.3 < float(best.radius) < 1.0
+    x = jnp.linspace(0.3, 1.0, 1401)
+    grid = analytic.max_seepage(Params(1.0, 1.0, x, 1.0), "linear", pore=4).force
+    np.testing.assert_allclose(best.radius, x[np.argmax(np.asarray(grid))], atol=1e-3)

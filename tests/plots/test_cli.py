@@ -78,3 +78,13 @@ def test_advise_bad_input_exits_2(capsys):
     with pytest.raises(SystemExit) as stop:
         main(["advise", "--kmp", "-1", "--kmm", "1", "--rm", "1", "--rp", "1"])
     assert stop.value.code == 2
+
+
+def test_advise_3d_pore(capsys):
+    """With a pore of 4 particles a large rm opens the pore: still an optimal rm, below rp."""
+    assert main(["advise", *BASE, "--pore", "4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["pore"] == 4 and out["direction"]["rm"] == -1
+    assert 0.3e-6 < out["best_rm"] < 1e-6 and out["max_gain"]["rm"] > 1.0
+    assert main(["advise", "--kmp", "1", "--kmm", "1", "--rm", "1", "--rp", "0.1", "--pore", "6"]) == 2
+    assert "passes without touching" in capsys.readouterr().err
