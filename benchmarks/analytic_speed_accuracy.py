@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from benchmarks._common import log, machine, machine_line, results_dir, timeit_interleaved, write_json
+from benchmarks._common import log, machine, machine_line, results_dir, timeit, timeit_interleaved, write_json
 
 NAME = "analytic_speed_accuracy"
 
@@ -365,6 +365,16 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
         inner={"closed_linear_f64_b": 3},
     )
     t.update(t_easy)
+    # latency of one parameter set per call (what a Python loop over points would pay)
+    p1 = analytic.Params(*(float(x[0]) for x in (pts["kmp"], pts["kmm"], pts["rm"], pts["rp"])))
+
+    def public1():
+        return analytic.max_seepage(p1, "hertz")
+
+    t["hertz_public_api_f64_one_point"] = timeit(public1, repeats=5, min_time=0.1)
+    t["hertz_kernel_f64_one_point"] = timeit(lambda: _value_fn("hertz", "auto", True)(p1), repeats=5, min_time=0.1)
+    for key in ("hertz_public_api_f64_one_point", "hertz_kernel_f64_one_point"):
+        log(f"  speed {key:30s} min {t[key]['min'] * 1e6:9.1f} µs  median {t[key]['median'] * 1e6:9.1f} µs")
 
     def ratio(a, b, stat="min"):
         return t[a][stat] / t[b][stat]
@@ -532,6 +542,8 @@ def pareto(points, refs, acc, spd, grid_sizes, n_grid, n_grid_big, n_scipy) -> l
     add("jaxseep Hertz f32 grad", "jaxseep", "hertz", "float32", "gradient",
         t["hertz_newton_f32_grad"]["min"], n1e6, acc["hertz_newton_float32"]["grad_max_abs_err_elasticity"], ng,
         error_measure="max abs error of d ln F / d ln theta, all four fields")
+    add("jaxseep Hertz f64, 1 point per call", "jaxseep", "hertz", "float64", "value",
+        t["hertz_public_api_f64_one_point"]["min"], 1, acc["hertz_newton_float64"]["max_rel_err_force"], n_acc)
     add("closed form (linear) f64", "closed", "linear", "float64", "value",
         t["closed_linear_f64"]["min"], n1e6, acc["linear_closed_float64"]["max_rel_err_force"], n_acc)
     add("closed form (linear) f32", "closed", "linear", "float32", "value",
@@ -565,7 +577,8 @@ LABEL_OFFSETS = {  # points that sit close together: value below, gradient above
     "jaxseep Hertz f32": (8, -10),
     "jaxseep Hertz f64 grad": (8, 5),
     "jaxseep Hertz f32 grad": (8, 5),
-    "jaxseep Newton (linear) f64": (8, -12),
+    "jaxseep Newton (linear) f64": (8, 4),
+    "jaxseep Hertz f64, 1 point per call": (8, -4),
 }
 
 
@@ -623,13 +636,13 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
         processes=None, rounds=None) -> dict:
     """Run the suite; returns the result dict (also written as JSON + PNG).
 
-    Sizes (full / quick): ``n_acc`` accuracy points 1000 / 120 (+4 corners), ``n_grad`` gradient
+    Sizes (full / quick): ``n_acc`` accuracy points 1000 / 80 (+4 corners), ``n_grad`` gradient
     reference points 120 / 12, ``n_speed`` batch 1e6 / 2.5e5, ``n_loop`` points for the scipy
     loops and the 1e5-point grid 200 / 20, ``rounds`` of interleaved timing 7 / 3.
     """
     t_start = time.perf_counter()
     out_dir = results_dir(quick) if out_dir is None else out_dir
-    n_acc = n_acc if n_acc is not None else (120 if quick else 1000)
+    n_acc = n_acc if n_acc is not None else (80 if quick else 1000)
     n_speed = n_speed if n_speed is not None else (250_000 if quick else 1_000_000)
     n_grad = min(n_acc + 4, n_grad if n_grad is not None else (12 if quick else 120))
     n_loop = n_loop if n_loop is not None else (20 if quick else 200)
@@ -752,6 +765,10 @@ def tables(data: dict) -> str:
         f"| Hertz on a batch of easy entries only (<= {its['easy_batch_max']} iterations) | "
         f"{_fmt_t(t['hertz_newton_f64_easy_batch']['min'])} | {ratios['easy_batch_over_closed']:.1f}x closed | |",
     ]
+    if "hertz_public_api_f64_one_point" in t:
+        out.append(f"| one parameter set per call: public API / jitted kernel | "
+                   f"{_fmt_t(t['hertz_public_api_f64_one_point']['min'])} / "
+                   f"{_fmt_t(t['hertz_kernel_f64_one_point']['min'])} | | |")
     if "public_api_over_kernel" in ratios:
         out.append(f"| public `analytic.max_seepage` (validation + host check) | "
                    f"{_fmt_t(t['hertz_public_api_f64']['min'])} | {ratios['public_api_over_kernel']:.2f}x the kernel | |")

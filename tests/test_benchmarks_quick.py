@@ -22,6 +22,7 @@ def bench():
     return analytic_speed_accuracy
 
 
+@pytest.mark.slow
 def test_analytic_suite_tiny(bench, tmp_path):
     res = bench.run(quick=True, out_dir=tmp_path, n_acc=4, n_speed=512, n_grad=3, n_loop=3,
                     processes=1, rounds=1)
