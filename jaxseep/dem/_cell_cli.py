@@ -1,0 +1,275 @@
+"""``jaxseep cell``: the paper's cell under unconfined compression (SPEC §2).
+
+Two actions, one parser: ``jaxseep cell [options]`` compresses (the default action) and
+``jaxseep cell init --seed S --out FILE`` regenerates an initialised cell. ``init`` is a nested
+sub-command (argparse sub-parsers, not required), so the compression needs no verb of its own.
+
+Units everywhere (text and ``--json``): µm, s, nN; stiffnesses ``kmp``, ``kmm`` in nN/µm^2
+(1 nN/µm^2 = 1e3 N/m^2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from jaxseep.cli import positive_float, print_json
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown once a run has taken more than ``after`` s."""
+
+    def __init__(self, enabled=True, after=2.0, stream=None):
+        self.enabled = enabled
+        self.after = after
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, stage, done, total):
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.t0
+        if elapsed < self.after and not self.shown:
+            return
+        self.shown = True
+        frac = min(1.0, done / max(total, 1))
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{stage[:34]:<34} [{bar:<30}] {100 * frac:5.1f}% {elapsed:6.1f}s")
+        self.stream.flush()
+
+    def close(self):
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+def _config(args):
+    from jaxseep.dem._cell import CellConfig
+
+    changes = {}
+    if getattr(args, "law", None):
+        changes["law"] = args.law
+    if getattr(args, "small", False):
+        return CellConfig.small(**changes)
+    return CellConfig(**changes)
+
+
+def _seeds(args):
+    if args.seeds is not None:
+        if args.seeds < 1:
+            raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
+        return list(range(args.seeds))
+    if args.seed < 0:
+        raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    return [args.seed]
+
+
+def _compress(args) -> int:
+    import numpy as np
+
+    from jaxseep.dem._cell import compress, eps_star_summary, load_cell
+    from jaxseep.dem import io
+
+    if not (0 < args.eps_max < 1):
+        raise ValueError(f"--eps-max must lie in (0, 1), got {args.eps_max}")
+    if args.resume and not args.checkpoint:
+        raise ValueError("--resume needs --checkpoint FILE")
+    t0 = time.perf_counter()
+    config = _config(args)
+    seeds = _seeds(args)
+    if args.checkpoint and len(seeds) > 1:
+        raise ValueError("--checkpoint works with a single --seed")
+    bar = _Progress(enabled=not args.quiet)
+    results = []
+    cells = []
+    try:
+        for s in seeds:
+            label = f"seed {s}: " if len(seeds) > 1 else ""
+            cell = load_cell(s, config, cache=not args.no_cache,
+                             progress=lambda st, d, t, label=label: bar(label + "init " + st,
+                                                                        d, t))
+            cells.append(cell)
+            res = compress(cell, args.kmp_ratio, plate_speed=args.plate_speed, dt=args.dt,
+                           eps_max=args.eps_max, checkpoint=args.checkpoint,
+                           resume=args.resume,
+                           progress=lambda st, d, t, label=label: bar(label + st, d, t))
+            results.append(res)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    first = results[0]
+    if len(results) == 1:
+        out = first.as_dict()
+        out["wall_time_s"] = wall
+    else:
+        summ = eps_star_summary(results)
+        out = {"eps_star": summ["eps_star_mean"], **summ,
+               "diameter": float(np.mean([r.diameter for r in results])),
+               "diameter_all": [r.diameter for r in results],
+               "n_membrane": first.n_membrane, "n_cytoplasm": first.n_cytoplasm,
+               "steps": int(sum(r.steps for r in results)), "wall_time_s": wall,
+               "seeped_particle": [r.seeped_particle for r in results],
+               "status_all": [r.status for r in results],
+               "kmp": first.kmp, "kmm": first.kmm, "kmp_ratio": first.kmp_ratio,
+               "stiffness_units": "nN/um^2", "seeds": seeds,
+               "runs": [r.as_dict() for r in results]}
+    out["law"] = config.law
+    files = {}
+    if args.out:
+        files = _write_outputs(Path(args.out), results, cells, out, xyz=args.xyz)
+        out["files"] = files
+    if args.json:
+        print_json(out)
+        return 0
+    for r in results:
+        head = (f"ε* = {r.eps_star:.4f} (particle {r.seeped_particle}, membrane gap "
+                f"{r.gap}-{(r.gap + 1) % r.n_membrane}, t = {r.seep_time_s:.1f} s)"
+                if r.status == "seeped" else
+                "seeped before compression (the cell cannot hold its cytoplasm at this kmp)"
+                if r.status == "seeped_before_compression" else
+                f"no seepage up to ε = {float(r.eps[-1]) if len(r.eps) else 0.0:.3f}")
+        print(f"seed {r.seed}: kmp/kmm = {r.kmp_ratio:.4g} (kmp = {r.kmp:.4g}, kmm = "
+              f"{r.kmm:.4g} nN/µm^2), D = {r.diameter:.2f} µm: {head}; {r.steps} steps")
+    if len(results) > 1:
+        m, s = out["eps_star_mean"], out["eps_star_std"]
+        txt = "no seepage" if m is None else f"{m:.4f} ± {s:.4f}"
+        print(f"ensemble of {len(results)} seeds: ε* = {txt} (mean ± std over seeped runs; "
+              f"{out['n_held']} held, {out['n_seeped_before']} seeped before compression)")
+    for k, v in files.items():
+        print(f"wrote {k}: {v}")
+    print(f"wall time {wall:.1f} s")
+    return 0
+
+
+def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from jaxseep.dem import io
+    from jaxseep.dem._cell import contact_load
+    from jaxseep.plots import cell as plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = {}
+    first = results[0]
+    fig = plots.snapshot(first)
+    files["snapshot"] = str(out / "cell_snapshot.png")
+    fig.savefig(files["snapshot"], dpi=130)
+    fig = plots.force_curve(results if len(results) <= 8 else results[:8],
+                            labels=[f"seed {r.seed}" for r in results[:8]])
+    files["force_curve"] = str(out / "cell_force.png")
+    fig.savefig(files["force_curve"], dpi=130)
+    import json
+
+    files["json"] = str(out / "cell_result.json")
+    Path(files["json"]).write_text(json.dumps({k: v for k, v in summary.items()
+                                               if k != "files"}, indent=1))
+    curve = out / "cell_force.csv"
+    with open(curve, "w") as fh:
+        fh.write("seed,eps,plate_force_nN,time_s\n")
+        for r in results:
+            for e, f, t in zip(r.eps, r.plate_force, r.time):
+                fh.write(f"{r.seed},{e:.6g},{f:.6g},{t:.6g}\n")
+    files["force_csv"] = str(curve)
+    if xyz:
+        files["xyz"] = str(out / "cell_final.xyz")
+        io.write_xyz(files["xyz"], [c.state for c in cells[:1]] + [first.state],
+                     values=[contact_load(cells[0]), contact_load(first.state, first.params)])
+    return files
+
+
+def _init(args) -> int:
+    from jaxseep.dem._cell import initialise_cell, load_cell
+    from jaxseep.dem import io
+
+    if args.seed < 0:
+        raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    config = _config(args)
+    bar = _Progress(enabled=not args.quiet)
+    try:
+        if args.no_cache:
+            cell = initialise_cell(args.seed, config, progress=lambda s, d, t: bar(s, d, t))
+        else:
+            cell = load_cell(args.seed, config, progress=lambda s, d, t: bar(s, d, t))
+    finally:
+        bar.close()
+    path = io.save_cell(args.out, cell)
+    out = dict(cell.summary(), file=str(path), config=config.digest()[:16],
+               steps=cell.steps, wall_time_s=cell.wall_time_s)
+    if args.png:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from jaxseep.plots import cell as plots
+
+        plots.stages(cell).savefig(args.png, dpi=110)
+        out["png"] = str(args.png)
+    if args.json:
+        print_json(out)
+        return 0
+    print(f"cell seed {cell.seed}: D = {cell.diameter:.3f} µm (width {cell.width:.3f} µm), "
+          f"{cell.n_membrane} membrane + {cell.n_cytoplasm} cytoplasm particles, "
+          f"membrane tension {cell.membrane_tension:.4g} nN, cytoplasm pressure "
+          f"{cell.cytoplasm_pressure:.4g} nN/µm, leaked {cell.leaked}")
+    print(f"wrote {path}")
+    return 0
+
+
+def _common(p):
+    p.add_argument("--law", default=None, choices=("linear", "hertz"),
+                   help="contact law: linear (15) or hertz (17) (default: linear)")
+    p.add_argument("--small", action="store_true",
+                   help="a reduced cell (60 membrane, 136 cytoplasm particles) for quick looks")
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not read or write the cell cache (initialise from scratch)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "cell",
+        help="the paper's cell under compression: ε* at a kmp/kmm (or 'cell init')",
+        description="Compress the paper's cell (SPEC §2) between a wall and a descending "
+        "plate and report ε*, the compression ratio at the first seepage of a cytoplasm "
+        "particle through the membrane. 'jaxseep cell init --seed S --out FILE' regenerates "
+        "an initialised cell instead. Units: µm, s, nN; kmp and kmm in nN/µm^2.",
+    )
+    p.add_argument("--kmp-ratio", type=positive_float("kmp-ratio"), default=0.0762,
+                   help="kmp/kmm, membrane-cytoplasm over membrane tensile stiffness "
+                   "(default 0.0762)")
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=0, help="packing seed (default 0)")
+    seeds.add_argument("--seeds", type=int, default=None,
+                       help="an ensemble of seeds 0..N-1: mean and spread of ε*")
+    p.add_argument("--out", default=None,
+                   help="folder for the snapshot PNG, the plate-force curve (PNG, CSV), JSON")
+    p.add_argument("--xyz", action="store_true",
+                   help="with --out: also write the initial and final states as extended XYZ")
+    p.add_argument("--eps-max", type=positive_float("eps-max"), default=0.7,
+                   help="stop at this ε if no seepage (default 0.7)")
+    p.add_argument("--plate-speed", type=positive_float("plate-speed"), default=0.025,
+                   help="plate speed [µm/s] (default 0.025, the paper's)")
+    p.add_argument("--dt", type=positive_float("dt"), default=None,
+                   help="time step [s] (default: the cell's, 0.01)")
+    p.add_argument("--checkpoint", default=None,
+                   help="save the run after every chunk to this npz file")
+    p.add_argument("--resume", action="store_true",
+                   help="with --checkpoint: continue from it (same result as uninterrupted)")
+    _common(p)
+    p.set_defaults(func=_compress)
+    sub = p.add_subparsers(dest="cell_action", metavar="ACTION")
+    sub.required = False
+    q = sub.add_parser("init", help="regenerate an initialised cell and save it (npz)",
+                       description="Initialise the cell of a seed (growth, division, "
+                       "adhesion; SPEC §2) and save it as npz; from the cache when it is "
+                       "there (identical bits), else computed.")
+    q.add_argument("--seed", type=int, default=0, help="packing seed (default 0)")
+    q.add_argument("--out", required=True, help="npz file to write")
+    q.add_argument("--png", default=None, help="also draw the initialisation stages here")
+    _common(q)
+    q.set_defaults(func=_init)
