@@ -38,3 +38,18 @@ __all__ = [
     "gap_signed_distance", "ProbeSeeped", "HeldOrSeeped",
     "three_particle", "three_particle_seepage", "SeepageMeasurement",
 ]
+
+# the cell experiment (SPEC §2): initialisation, compression, seepage detection, files
+from jaxseep.dem._cell_detect import SeepageTest, inside_polygon, nearest_gap, seepage_test
+from jaxseep.dem._cell import (DEFAULT_SEEDS, PAPER_TABLE, Cell, CellConfig, Compression,
+                               cell_params, cell_scene, compress, compress_ensemble,
+                               contact_load, eps_star_summary, initialise_cell, load_cell,
+                               stability_dt)
+from jaxseep.dem import io  # noqa: E402
+
+__all__ += [
+    "SeepageTest", "seepage_test", "inside_polygon", "nearest_gap",
+    "CellConfig", "Cell", "Compression", "initialise_cell", "load_cell", "compress",
+    "compress_ensemble", "cell_params", "cell_scene", "contact_load", "stability_dt",
+    "eps_star_summary", "PAPER_TABLE", "DEFAULT_SEEDS", "io",
+]
