@@ -114,10 +114,10 @@ class CellConfig:
     adhesion_cutoff: float = 0.3
     kmm: float = 10.0
     init_kmp_ratio: float = 0.2
-    k_cytoplasm: float = 0.2
+    k_cytoplasm: float = 0.245
     k_membrane: Optional[float] = None
     k_wall: Optional[float] = None
-    bond_rest: float = 0.1
+    bond_rest: float = 0.05
     density: float = 2e-3
     drag: float = 1.5e-3
     membrane_mobility: float = 0.1
@@ -555,7 +555,7 @@ class Compression:
     """Result of :func:`compress`.
 
     - ``status``: ``"seeped"`` (first seepage during the compression), ``"held"`` (no seepage up
-      to ``eps_max``), or ``"seeped_before_compression"`` (the cell leaked while it was
+      to ``eps_max``), ``"incomplete"`` (stopped by ``max_chunks`` before either), or ``"seeped_before_compression"`` (the cell leaked while it was
       initialised or relaxed at this kmp, before the plate moved; then ``eps_star`` is None).
     - ``eps_star``: ``ε`` at the first seepage (None unless ``status == "seeped"``).
     - ``seeped_particle`` (state index), ``gap`` (``i`` of the membrane gap ``(i, i+1)``),
@@ -714,7 +714,7 @@ def _prepare(cell, kmp_ratio, law, plate_speed, dt, relax_time, check_every, pro
 
 
 def _run_chunks(scene, nm, params, state, nbrs, limit, n_int, check_every, batched, progress,
-                label, total_intervals, on_chunk=None, start=None):
+                label, total_intervals, on_chunk=None, start=None, max_chunks=None):
     """Python loop over compiled chunks until every member is done; neighbour-list overflow
     reruns a chunk with larger capacities. Returns the final carry and the stacked record."""
     if start is None:
@@ -724,7 +724,11 @@ def _run_chunks(scene, nm, params, state, nbrs, limit, n_int, check_every, batch
         records = []
     else:
         done, count, records = start
+    chunks = 0
     while not bool(np.all(np.asarray(done))):
+        if max_chunks is not None and chunks >= max_chunks:
+            break
+        chunks += 1
         while True:
             fn = _chunk_fn(scene, nm, n_int, check_every, batched)
             out = fn(params, state, nbrs, done, count, limit)
@@ -753,7 +757,8 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
              plate_speed: float = 0.025, dt: Optional[float] = None, eps_max: float = 0.7,
              relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 80,
              progress: Optional[Callable[[str, int, int], None]] = None,
-             checkpoint: Optional[str] = None, resume: bool = False) -> Compression:
+             checkpoint: Optional[str] = None, resume: bool = False,
+             max_chunks: Optional[int] = None) -> Compression:
     """Unconfined compression of ``cell`` at ``kmp / kmm = kmp_ratio`` (SPEC §2).
 
     The cell first relaxes for ``relax_time`` [s] at this kmp with the plate resting on its top
@@ -767,7 +772,9 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
     (17)). ``progress(stage, done, total)`` is called between compiled chunks of
     ``chunk_intervals * check_every`` steps. ``checkpoint``: a path where the run's state is saved
     after every chunk (:mod:`jaxseep.dem.io`); with ``resume=True`` a run restarts from it and
-    gives the same result, bit for bit, as an uninterrupted run.
+    gives the same result, bit for bit, as an uninterrupted run. ``max_chunks``: stop the
+    compression after this many chunks (status ``"incomplete"``; e.g. a run cut to a time budget,
+    to be resumed from its checkpoint).
     """
     from jaxseep.dem import io
 
@@ -843,7 +850,8 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
 
     scene, state, nbrs, done, count, records = _run_chunks(
         scene, nm, params, state, nbrs, jnp.asarray(n_total, jnp.int32), chunk_intervals,
-        check_every, False, progress, "compression", n_total, on_chunk=save, start=start)
+        check_every, False, progress, "compression", n_total, on_chunk=save, start=start,
+        max_chunks=max_chunks)
     cat = [np.concatenate([r[k] for r in records]) for k in range(7)]
     valid = cat[6]
     t_rec, f_rec, seeped = cat[0][valid], cat[1][valid], cat[2][valid]
@@ -854,7 +862,8 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
         return finish("seeped", float(eps_rec[k]), int(cat[3][valid][k]),
                       int(cat[4][valid][k]), float(t_rec[k]), float(cat[5][valid][k]),
                       eps_rec, f_rec, t_rec, state, params, scene, nbrs, steps)
-    return finish("held", None, None, None, None, None, eps_rec, f_rec, t_rec, state, params,
+    status = "held" if bool(np.asarray(done)) else "incomplete"
+    return finish(status, None, None, None, None, None, eps_rec, f_rec, t_rec, state, params,
                   scene, nbrs, steps)
 
 

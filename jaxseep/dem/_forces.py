@@ -47,50 +47,59 @@ def masses(scene, params, state):
 def pair_stiffness(params, ti, tj):
     """Contact stiffness [nN/µm^2] by pair kind: kmp (membrane-cytoplasm), k_membrane
     (membrane-membrane), k_cytoplasm (cytoplasm-cytoplasm)."""
-    kind = ti + tj  # 0: membrane-membrane, 1: mixed, 2: cytoplasm-cytoplasm
-    return jnp.where(kind == 1, params.kmp,
-                     jnp.where(kind == 0, params.k_membrane, params.k_cytoplasm))
+    return _kind_stiffness(params, ti + tj)  # kind 0: mm, 1: mixed, 2: cc
 
 
-def _pairs(state, nbrs):
-    """Gathered pair geometry of the neighbour table: separation per axis ``x_j - x_i``,
-    distance, overlap ``r_i + r_j - d``, effective radius, validity mask."""
-    idx = nbrs.idx
-    n = state.radius.shape[0]
-    valid = idx < n
-    j = jnp.minimum(idx, n - 1)
-    dx = tuple(p[j] - p[:, None] for p in state.pos)
+def _pairs(scene, state, nbrs):
+    """Pair geometry over the slot-major neighbour table (K, N): neighbour index ``j``,
+    separation per axis ``x_j - x_i``, distance, overlap ``r_i + r_j - d`` (negative in empty
+    slots and for inactive particles), effective radius and pair kind ``t_i + t_j``.
+
+    Scenes with a neighbour list and without growth take ``r_i + r_j``, ``Reff`` and the kind
+    from the table (stored at its build: two gathers fewer per pair and step); tiny all-pairs
+    scenes and growing scenes gather radii, types and the alive mask every step.
+    """
+    j = nbrs.idx
+    dx = tuple(p[j] - p[None, :] for p in state.pos)
     d2 = sum(d * d for d in dx)
-    valid = valid & (d2 > 0)
-    dist = jnp.sqrt(jnp.where(valid, d2, 1.0))
-    ri = state.radius[:, None]
-    rj = state.radius[j]
-    overlap = jnp.where(valid, ri + rj - dist, -1.0)
-    return j, dx, dist, overlap, effective_radius(ri, rj), valid
+    dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))  # coincident centres: no direction, no force
+    if scene.neighbors is not None and not scene.growth:
+        rsum, reff, kind = nbrs.rsum, nbrs.reff, nbrs.kind
+    else:
+        n = state.radius.shape[0]
+        ri, rj = state.radius[None, :], state.radius[j]
+        live = (j != jnp.arange(n)[None, :]) & state.alive[None, :] & state.alive[j]
+        rsum = jnp.where(live, ri + rj, -1.0)
+        reff = effective_radius(ri, rj)
+        kind = state.ptype[None, :] + state.ptype[j]
+    overlap = rsum - dist
+    return j, dx, dist, overlap, reff, kind
+
+
+def _kind_stiffness(params, kind):
+    kind_k = jnp.where(kind == 1, params.kmp,
+                       jnp.where(kind == 0, params.k_membrane, params.k_cytoplasm))
+    return kind_k
 
 
 def contact_forces(scene, params, state, nbrs, vel=None):
     """Normal contact forces between particles, (15)/(17), plus the normal dashpot.
 
     Pair ``(i, j)`` with overlap ``a = r_i + r_j - |x_j - x_i| > 0`` pushes ``i`` away from
-    ``j`` with ``law.force(k_ij, Reff, a)``; with ``Scene.dashpot``, a force
-    ``dashpot * v_n`` along the normal ``n = (x_j - x_i)/d`` is added while in contact, where
-    ``v_n = (v_j - v_i) . n`` (it resists approach and separation). ``vel`` defaults to
-    ``state.vel``. Inactive particles are excluded by the table (and here for all pairs).
+    ``j`` with ``law.force(k_ij, Reff, a)``, ``k_ij`` from :func:`pair_stiffness`; with
+    ``Scene.dashpot``, a force ``dashpot * v_n`` along the normal ``n = (x_j - x_i)/d`` is added
+    while in contact, where ``v_n = (v_j - v_i) . n`` (it resists approach and separation).
+    ``vel`` defaults to ``state.vel``. Inactive particles feel and exert nothing.
     """
-    j, dx, dist, overlap, reff, valid = _pairs(state, nbrs)
-    if scene.neighbors is None:  # the all-pairs table does not know who is alive
-        alive_pair = state.alive[:, None] & state.alive[j]
-        overlap = jnp.where(alive_pair, overlap, -1.0)
-    k = pair_stiffness(params, state.ptype[:, None], state.ptype[j])
-    magnitude = scene.law.force(k, reff, overlap)  # > 0: repulsion
+    j, dx, dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    k = _kind_stiffness(params, kind)
+    magnitude = scene.law.force(k, reff, overlap)  # > 0: repulsion; 0 for overlap <= 0
     coef = -magnitude / dist  # force on i = -F n = -F dx / d
     if scene.dashpot:
         vel = state.vel if vel is None else vel
-        vn = sum((v[j] - v[:, None]) * d for v, d in zip(vel, dx)) / dist
-        in_contact = overlap > 0
-        coef = coef + jnp.where(in_contact, params.dashpot * vn / dist, 0.0)
-    return tuple(jnp.sum(coef * d, axis=1) for d in dx)
+        vn = sum((v[j] - v[None, :]) * d for v, d in zip(vel, dx)) / dist
+        coef = coef + jnp.where(overlap > 0, params.dashpot * vn / dist, 0.0)
+    return tuple(jnp.sum(coef * d, axis=0) for d in dx)
 
 
 def bond_forces(scene, params, state):
@@ -203,10 +212,8 @@ def potential_energy(scene, params, state, nbrs):
 
     The applied load's work and adhesion are not included (they are not used for energy
     checks: the load is time dependent and adhesion has a cut-off)."""
-    j, dx, dist, overlap, reff, valid = _pairs(state, nbrs)
-    alive_pair = state.alive[:, None] & state.alive[j]
-    overlap = jnp.where(alive_pair, overlap, -1.0)
-    k = pair_stiffness(params, state.ptype[:, None], state.ptype[j])
+    j, dx, dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    k = _kind_stiffness(params, kind)
     energy = 0.5 * jnp.sum(scene.law.energy(k, reff, overlap))  # full list: each pair twice
     if scene.bonds:
         n = state.radius.shape[0]

@@ -15,11 +15,13 @@ driver turns into errors naming what went wrong.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
 from jaxseep.dem import _neighbors
-from jaxseep.dem._forces import _pairs, masses, pair_stiffness, total_force
+from jaxseep.dem._forces import _kind_stiffness, _pairs, masses, total_force
 
 __all__ = ["FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "step", "initialize",
            "critical_dt", "check_time_step", "describe_flags"]
@@ -77,7 +79,7 @@ def step(scene, params, state, nbrs):
     pos = tuple(p + dt * v for p, v in zip(state.pos, vel))
     radius = _grow(scene, params, state)
     moved = state.replace(pos=pos, radius=radius, time=state.time + dt)
-    nbrs = _neighbors.update(scene.neighbors, nbrs, pos, radius, state.alive)
+    nbrs = _neighbors.update(scene.neighbors, nbrs, moved)
     force = total_force(scene, params, moved, nbrs, vel=vel)
     if scene.integrator == "verlet":
         inv_m = alive / masses(scene, params, moved)
@@ -112,22 +114,31 @@ def critical_dt(scene, params, state, nbrs=None, *, overlap_ref: float = 0.1):
     Gershgorin's theorem. Verlet: ``dt_c = 2/w (sqrt(1 + z^2) - z)`` with ``w^2`` the bound on
     ``M^-1 K`` and ``z`` the damping ratio from the same bound on ``M^-1 C``; overdamped:
     ``dt_c = 2 / lambda_max(K / drag)``.
+
+    The estimate is for the contacts of ``state``: a run whose packing changes much may need a
+    safety factor (0.5 is customary); instabilities that arise later are caught by the step
+    flags and reported by :func:`run`. Compiled (``scene`` and ``overlap_ref`` static).
     """
+    return _critical_dt(scene, params, state, nbrs, overlap_ref)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4))
+def _critical_dt(scene, params, state, nbrs, overlap_ref):
     if nbrs is None:
         nbrs = _neighbors.allocate(scene.neighbors, state)
     dtype = state.radius.dtype
-    j, dx, dist, overlap, reff, valid = _pairs(state, nbrs)
-    alive_pair = state.alive[:, None] & state.alive[j]
-    ri, rj = state.radius[:, None], state.radius[j]
-    near = valid & alive_pair & (overlap > -overlap_ref * (ri + rj))
-    k = pair_stiffness(params, state.ptype[:, None], state.ptype[j])
+    j, dx, dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    live = (j != jnp.arange(state.n)[None, :]) & state.alive[None, :] & state.alive[j]
+    ri, rj = state.radius[None, :], state.radius[j]
+    near = live & (overlap > -overlap_ref * (ri + rj))
+    k = _kind_stiffness(params, kind)
     kt = jnp.where(near, _tangent(scene.law, k, reff, overlap, overlap_ref), 0.0)
     m = masses(scene, params, state)
     m = jnp.where(state.alive, m, jnp.max(m))
     n = state.n
-    pair_sum = jnp.sum(kt, axis=1)  # K_ii from pairs = sum_j |K_ij|
-    off = jnp.sum(kt / jnp.sqrt(m[:, None] * m[j]), axis=1)
-    n_contacts = jnp.sum(near, axis=1).astype(dtype)
+    pair_sum = jnp.sum(kt, axis=0)  # K_ii from pairs = sum_j |K_ij|
+    off = jnp.sum(kt / jnp.sqrt(m[None, :] * m[j]), axis=0)
+    n_contacts = jnp.sum(near, axis=0).astype(dtype)
     if scene.bonds:
         nb = state.n_bonded
         pj = jnp.minimum(state.bond_partner, n - 1)
@@ -154,7 +165,7 @@ def critical_dt(scene, params, state, nbrs=None, *, overlap_ref: float = 0.1):
         gamma = gamma + params.drag / m
     if scene.dashpot:
         gamma = gamma + params.dashpot * (n_contacts / m + jnp.sum(
-            near / jnp.sqrt(m[:, None] * m[j]), axis=1))
+            near / jnp.sqrt(m[None, :] * m[j]), axis=0))
     zeta = jnp.max(jnp.where(state.alive, gamma, 0.0)) / (2.0 * omega)
     return 2.0 / omega * (jnp.sqrt(1.0 + zeta * zeta) - zeta)
 

@@ -1,8 +1,8 @@
 """Neighbour lists: cell list -> fixed-capacity neighbour table with a skin.
 
-A neighbour table ``idx`` of shape ``(N, K)`` lists, for each particle ``i``, the particles ``j``
-whose centres were closer than ``r_i + r_j + skin`` when the table was built; empty slots hold
-``N``. It is a *full* list (each pair appears in both rows), so that forces are summed along the
+A neighbour table ``idx`` of shape ``(K, N)`` (slot-major) lists, for each particle ``i``, the
+particles ``j`` whose centres were closer than ``r_i + r_j + skin`` when the table was built;
+empty slots hold ``i`` itself. It is a *full* list (each pair appears in both rows), so that forces are summed along the
 row with gathers only: scatter-adds are slow on CPU.
 
 Building goes through a uniform cell grid of static shape (cells of side ``2 r_max + skin``):
@@ -90,12 +90,12 @@ class NeighborSpec:
         shape = tuple(int(max(1, math.ceil((h - l) / cell_size))) for l, h in zip(lo, hi))
         trial = cls(skin=skin, capacity=1, cell_capacity=1, cell_size=cell_size,
                     origin=tuple(float(x) for x in lo), shape=shape)
-        cid = np.asarray(_cell_ids(trial, state.pos)[1])
+        cid = np.asarray(jax.jit(_cell_ids, static_argnums=0)(trial, state.pos)[1])
         alive = np.asarray(state.alive)
         max_cell = int(np.bincount(cid[alive], minlength=1).max()) if alive.any() else 1
         trial = dataclasses.replace(trial, cell_capacity=max(1, max_cell),
                                     capacity=max(1, max_cell * 3 ** len(shape)))
-        counts = build(trial, state.pos, state.radius, state.alive).max_count
+        counts = jax.jit(build, static_argnums=0)(trial, state).max_count
         max_count = int(counts)
         if cell_capacity is None:
             cell_capacity = max(2, int(math.ceil(headroom * max_cell)))
@@ -109,12 +109,23 @@ class NeighborSpec:
 class NeighborList:
     """A neighbour table and the bookkeeping to know when to rebuild it.
 
-    ``idx`` (N, K) int32, ``N`` in empty slots; ``ref_pos`` / ``ref_radius``: positions and
-    radii at the last build; ``max_count`` / ``max_cell``: largest row and cell occupancy seen
-    (int32, sticky); ``overflow``: a build lost pairs (sticky); ``builds``: number of builds.
+    Slot-major layout (reductions over slots are then contiguous, vectorised adds):
+
+    - ``idx`` (K, N) int32: ``idx[k, i]`` is the k-th neighbour of particle i; an empty slot
+      holds ``i`` itself (its distance is 0 and it is masked by ``rsum``).
+    - ``rsum`` (K, N): ``r_i + r_j`` at the build, -1 in empty slots (so the overlap is
+      negative); ``reff`` (K, N): effective radius; ``kind`` (K, N) int32: ``t_i + t_j``
+      (0 membrane-membrane, 1 membrane-cytoplasm, 2 cytoplasm-cytoplasm). Scenes without growth
+      use these instead of gathering radii and types every step.
+    - ``ref_pos`` / ``ref_radius``: positions and radii at the last build; ``max_count`` /
+      ``max_cell``: largest row and cell occupancy seen (int32, sticky); ``overflow``: a build
+      lost pairs (sticky); ``builds``: number of builds.
     """
 
     idx: jax.Array
+    rsum: jax.Array
+    reff: jax.Array
+    kind: jax.Array
     ref_pos: Tuple[jax.Array, ...]
     ref_radius: jax.Array
     max_count: jax.Array
@@ -123,17 +134,33 @@ class NeighborList:
     builds: jax.Array
 
 
+def _slot_data(idx_rows, state):
+    """From an (N, K) table with ``N`` in empty slots: the slot-major table and pair data."""
+    n = state.radius.shape[0]
+    idx = idx_rows.T
+    empty = idx >= n
+    own = jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32)[None, :], idx.shape)
+    j = jnp.where(empty, own, idx).astype(jnp.int32)
+    ri = state.radius[None, :]
+    rj = state.radius[j]
+    rsum = jnp.where(empty, -1.0, ri + rj).astype(state.radius.dtype)
+    reff = ri * rj / (ri + rj)
+    kind = (state.ptype[None, :] + state.ptype[j]).astype(jnp.int32)
+    return j, rsum, reff, kind
+
+
 def all_pairs(state) -> NeighborList:
     """The all-pairs table of a tiny scene: row i lists every j != i; never rebuilt."""
     n = state.n
     j = np.arange(n)
-    idx = np.stack([np.delete(j, i) for i in range(n)]).astype(np.int32).reshape(n, max(n - 1, 0))
+    rows = np.stack([np.delete(j, i) for i in range(n)]).reshape(n, max(n - 1, 0))
     if n == 1:
-        idx = np.full((1, 1), 1, np.int32)
+        rows = np.full((1, 1), 1)
+    idx, rsum, reff, kind = _slot_data(jnp.asarray(rows, jnp.int32), state)
     zero = jnp.zeros((), jnp.int32)
-    return NeighborList(idx=jnp.asarray(idx), ref_pos=tuple(state.pos), ref_radius=state.radius,
-                        max_count=jnp.asarray(n - 1, jnp.int32), max_cell=zero,
-                        overflow=jnp.zeros((), bool), builds=zero)
+    return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(state.pos),
+                        ref_radius=state.radius, max_count=jnp.asarray(n - 1, jnp.int32),
+                        max_cell=zero, overflow=jnp.zeros((), bool), builds=zero)
 
 
 def _cell_ids(spec: NeighborSpec, pos):
@@ -150,16 +177,25 @@ def _cell_ids(spec: NeighborSpec, pos):
     return coords, cid
 
 
-def build(spec: NeighborSpec, pos, radius, alive) -> NeighborList:
-    """Build the neighbour table from scratch (jittable; shapes fixed by ``spec``)."""
+def build(spec: NeighborSpec, state) -> NeighborList:
+    """Build the neighbour table of ``state`` from scratch (jittable; shapes fixed by
+    ``spec``)."""
+    pos, radius, alive = state.pos, state.radius, state.alive
     n = radius.shape[0]
     dim = len(pos)
     n_cells = spec.n_cells
     C, K = spec.cell_capacity, spec.capacity
     coords, cid = _cell_ids(spec, pos)
     cid = jnp.where(alive, cid, n_cells)  # inactive particles go to a dummy cell
-    order = jnp.argsort(cid, stable=True).astype(jnp.int32)
-    sorted_cid = cid[order]
+    # sort by cell with one packed integer key (a single-operand sort is several times faster
+    # on CPU than argsort's two-operand sort)
+    if (n_cells + 1) * n < 2**31:
+        key = cid.astype(jnp.int32) * n + jnp.arange(n, dtype=jnp.int32)
+    else:
+        key = cid.astype(jnp.int64) * n + jnp.arange(n, dtype=jnp.int64)
+    key = jnp.sort(key)
+    order = (key % n).astype(jnp.int32)
+    sorted_cid = (key // n).astype(cid.dtype)
     start = jnp.searchsorted(sorted_cid, jnp.arange(n_cells + 1, dtype=cid.dtype), side="left")
     count = start[1:] - start[:-1]
     max_cell = jnp.max(count).astype(jnp.int32)
@@ -188,9 +224,12 @@ def build(spec: NeighborSpec, pos, radius, alive) -> NeighborList:
     slot = jnp.cumsum(ok, axis=1) - 1
     slot = jnp.where(ok & (slot < K), slot, K)
     rows = jnp.broadcast_to(jnp.arange(n)[:, None], slot.shape)
-    idx = jnp.full((n, K + 1), n, jnp.int32).at[rows, slot].set(cand.astype(jnp.int32))[:, :K]
+    rows_table = jnp.full((n, K + 1), n, jnp.int32).at[rows, slot].set(
+        cand.astype(jnp.int32))[:, :K]
+    idx, rsum, reff, kind = _slot_data(rows_table, state)
     overflow = (max_count > K) | (max_cell > C)
-    return NeighborList(idx=idx, ref_pos=tuple(pos), ref_radius=radius, max_count=max_count,
+    return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(pos),
+                        ref_radius=radius, max_count=max_count,
                         max_cell=max_cell, overflow=overflow,
                         builds=jnp.ones((), jnp.int32))
 
@@ -199,20 +238,22 @@ def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
     """The neighbour list of ``state`` for ``spec`` (all pairs when ``spec`` is None)."""
     if spec is None:
         return all_pairs(state)
-    return build(spec, state.pos, state.radius, state.alive)
+    return build(spec, state)
 
 
-def update(spec: Optional[NeighborSpec], nbrs: NeighborList, pos, radius, alive) -> NeighborList:
-    """Rebuild ``nbrs`` if particles moved or grew by more than the skin allows (jittable)."""
+def update(spec: Optional[NeighborSpec], nbrs: NeighborList, state) -> NeighborList:
+    """Rebuild ``nbrs`` if particles of ``state`` moved or grew by more than the skin allows
+    since the last build (jittable)."""
     if spec is None:
         return nbrs
+    pos, radius, alive = state.pos, state.radius, state.alive
     disp2 = sum((p - r) ** 2 for p, r in zip(pos, nbrs.ref_pos))
     moved = jnp.sqrt(jnp.max(jnp.where(alive, disp2, 0.0)))
     grown = jnp.max(jnp.where(alive, radius - nbrs.ref_radius, 0.0))
     stale = 2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin
 
     def rebuild(_):
-        new = build(spec, pos, radius, alive)
+        new = build(spec, state)
         return dataclasses.replace(
             new, max_count=jnp.maximum(new.max_count, nbrs.max_count),
             max_cell=jnp.maximum(new.max_cell, nbrs.max_cell),

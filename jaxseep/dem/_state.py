@@ -107,6 +107,14 @@ def _per_axis(value, n, dim, name, dtype):
     return out
 
 
+def _concrete(x):
+    """``x`` as a NumPy array, or None when it is traced (checks then happen outside jit)."""
+    try:
+        return np.asarray(x)
+    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+        return None
+
+
 def make_state(pos, radius, ptype, *, vel=None, radius_target=None, alive=None, mobile=None,
                load_dir=None, bond_partner=None, bond_rest=None, dtype=None) -> State:
     """Build a :class:`State` from positions and radii, checking shapes and values.
@@ -131,12 +139,14 @@ def make_state(pos, radius, ptype, *, vel=None, radius_target=None, alive=None, 
     if dim not in (1, 2, 3):
         raise ValueError(f"pos: dimension must be 1, 2 or 3, got {dim}")
     pos = _per_axis(pos, n, dim, "pos", dtype)
-    radius = jnp.broadcast_to(jnp.asarray(radius, dtype), (n,))
-    if not isinstance(radius, jax.core.Tracer) and not bool(jnp.all(radius > 0)):
+    r_np = _concrete(radius)
+    if r_np is not None and not np.all(r_np > 0):
         raise ValueError("radius: every radius must be positive")
-    ptype = jnp.broadcast_to(jnp.asarray(ptype, jnp.int32), (n,))
-    if not bool(jnp.all((ptype == MEMBRANE) | (ptype == CYTOPLASM))):
+    radius = jnp.broadcast_to(jnp.asarray(radius, dtype), (n,))
+    t_np = _concrete(ptype)
+    if t_np is not None and not np.all((t_np == MEMBRANE) | (t_np == CYTOPLASM)):
         raise ValueError("ptype: particle types must be MEMBRANE (0) or CYTOPLASM (1)")
+    ptype = jnp.broadcast_to(jnp.asarray(ptype, jnp.int32), (n,))
     radius_target = radius if radius_target is None else jnp.broadcast_to(
         jnp.asarray(radius_target, dtype), (n,))
     alive = jnp.ones((n,), bool) if alive is None else jnp.broadcast_to(

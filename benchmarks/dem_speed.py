@@ -1,0 +1,189 @@
+"""DEM engine speed: steps/s on a 1055-particle ring-and-cytoplasm system (issue 4).
+
+The system is like the paper's cell (SPEC §2): 155 membrane particles (radius 0.15 µm) joined
+along a ring by the tensile law (5), 900 cytoplasm particles (radius 0.35 µm) hex-packed inside
+with a small overlap, linear contacts (15), a normal dashpot, global drag, a bottom wall and a
+top plate descending slowly. Timed: 1000 velocity-Verlet steps after compilation, float64 and
+float32, in one compiled ``lax.scan`` chunk (the driver's) and through :func:`jaxseep.dem.run`;
+beside it a straightforward NumPy dense (all-pairs) implementation of the same physics, whose
+trajectory is first checked against the engine's. Writes ``benchmarks/results/dem_speed.json``.
+
+``python -m benchmarks --only dem_speed [--quick]`` or ``python benchmarks/dem_speed.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+N_MEMBRANE = 155
+N_CYTOPLASM = 900
+R_MEMBRANE = 0.15
+R_CYTOPLASM = 0.35
+
+
+def cell_like_system(spacing: float = 0.66, seed: int = 0):
+    """``(state, params_kwargs)``: 900 hex-packed cytoplasm particles (centre spacing
+    ``spacing`` µm, overlap ``0.7 - spacing``) in a ring of 155 membrane particles whose bonds
+    rest at 0.95 of their initial length (mild tension), wall and plate touching."""
+    from jaxseep import dem
+
+    rng = np.random.default_rng(seed)
+    pts = []
+    m = 40
+    for j in range(-m, m + 1):
+        for i in range(-m, m + 1):
+            pts.append((spacing * (i + 0.5 * (j % 2)), spacing * j * math.sqrt(3) / 2))
+    pts = np.array(pts)
+    pts = pts[np.argsort(np.hypot(*pts.T), kind="stable")][:N_CYTOPLASM]
+    pts += rng.normal(scale=0.01 * spacing, size=pts.shape)
+    ring_r = float(np.hypot(*pts.T).max()) + R_CYTOPLASM + R_MEMBRANE - 0.02
+    th = 2 * np.pi * np.arange(N_MEMBRANE) / N_MEMBRANE
+    x = np.concatenate([ring_r * np.cos(th), pts[:, 0]])
+    y = np.concatenate([ring_r * np.sin(th), pts[:, 1]])
+    r = np.concatenate([np.full(N_MEMBRANE, R_MEMBRANE), np.full(N_CYTOPLASM, R_CYTOPLASM)])
+    t = np.concatenate([np.full(N_MEMBRANE, dem.MEMBRANE), np.full(N_CYTOPLASM, dem.CYTOPLASM)])
+    k = np.arange(N_MEMBRANE)
+    partner = np.stack([(k - 1) % N_MEMBRANE, (k + 1) % N_MEMBRANE], axis=1)
+    rest = np.full(partner.shape, 0.95 * 2 * ring_r * math.sin(math.pi / N_MEMBRANE))
+    state = dem.make_state((x, y), r, t, bond_partner=partner, bond_rest=rest)
+    params = dict(kmp=6.0, kmm=100.0, k_membrane=100.0, k_cytoplasm=20.0, k_wall=100.0,
+                  dashpot=0.05, drag=0.02, density=1.0, wall_y=float((y - r).min()),
+                  plate_y0=float((y + r).max()), plate_speed=0.05)
+    return state, params
+
+
+# --------------------------------------------------------------------------- NumPy baseline
+def numpy_dense_steps(state, p, n_steps):
+    """The same physics, written the way a scientist would in NumPy: all pairs, dense (N, N)
+    arrays, velocity Verlet with half-step velocities in the damping terms (as the engine)."""
+    x = np.array(state.pos[0], float)
+    y = np.array(state.pos[1], float)
+    vx = np.array(state.vel[0], float)
+    vy = np.array(state.vel[1], float)
+    r = np.asarray(state.radius, float)
+    typ = np.asarray(state.ptype)
+    partner = np.asarray(state.bond_partner)
+    rest = np.asarray(state.bond_rest, float)
+    nb = partner.shape[0]
+    m = p["density"] * math.pi * r * r
+    kind = typ[:, None] + typ[None, :]
+    kpair = np.where(kind == 1, p["kmp"], np.where(kind == 0, p["k_membrane"], p["k_cytoplasm"]))
+    reff = r[:, None] * r[None, :] / (r[:, None] + r[None, :])
+    rsum = r[:, None] + r[None, :]
+    eye = np.eye(len(r), dtype=bool)
+    dt = p["dt"]
+    t = 0.0
+
+    def forces(x, y, vx, vy, t):
+        dx = x[None, :] - x[:, None]
+        dy = y[None, :] - y[:, None]
+        d = np.sqrt(dx * dx + dy * dy)
+        d[eye] = 1.0
+        a = np.where(eye, -1.0, rsum - d)
+        f = np.where(a > 0, kpair * reff * a, 0.0)  # linear law (15)
+        vn = ((vx[None, :] - vx[:, None]) * dx + (vy[None, :] - vy[:, None]) * dy) / d
+        coef = -f / d + np.where(a > 0, p["dashpot"] * vn / d, 0.0)
+        fx = (coef * dx).sum(1)
+        fy = (coef * dy).sum(1)
+        bx = x[partner] - x[:nb, None]
+        by = y[partner] - y[:nb, None]
+        bd = np.sqrt(bx * bx + by * by)
+        pull = p["kmm"] * 0.5 * (r[:nb, None] + r[partner]) * np.maximum(0.5 * (bd - rest), 0.0)
+        fx[:nb] += (pull / bd * bx).sum(1)
+        fy[:nb] += (pull / bd * by).sum(1)
+        fy += np.where(r - (y - p["wall_y"]) > 0, p["k_wall"] * r * (r - (y - p["wall_y"])), 0.0)
+        plate = p["plate_y0"] - p["plate_speed"] * t
+        fy -= np.where(r - (plate - y) > 0, p["k_wall"] * r * (r - (plate - y)), 0.0)
+        fx -= p["drag"] * vx
+        fy -= p["drag"] * vy
+        return fx, fy
+
+    fx, fy = forces(x, y, vx, vy, t)
+    for _ in range(n_steps):
+        vx = vx + 0.5 * dt * fx / m
+        vy = vy + 0.5 * dt * fy / m
+        x = x + dt * vx
+        y = y + dt * vy
+        t += dt
+        fx, fy = forces(x, y, vx, vy, t)
+        vx = vx + 0.5 * dt * fx / m
+        vy = vy + 0.5 * dt * fy / m
+    return x, y
+
+
+def run(quick: bool = False) -> dict:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    from jaxseep import dem
+    from jaxseep.dem import _driver
+
+    try:
+        from benchmarks._common import log, machine, write_json
+    except ImportError:  # run as a script
+        from _common import log, machine, write_json
+
+    state, pk = cell_like_system()
+    scene = dem.make_scene(state, law="linear", integrator="verlet", bonds=True, dashpot=True,
+                           drag=True, wall=True, plate=True)
+    params = dem.Params(**pk)
+    st0, nb0 = dem.initialize(scene, params, state)
+    dt = 0.5 * float(dem.critical_dt(scene, params, st0, nb0))
+    params = params.replace(dt=dt)
+    pk["dt"] = dt
+    n_steps = 200 if quick else 1000
+    results = {"n_particles": state.n, "n_membrane": N_MEMBRANE, "n_cytoplasm": N_CYTOPLASM,
+               "steps_timed": n_steps, "dt_s": dt, "neighbor_spec": repr(scene.neighbors)}
+
+    # trajectory check: engine vs NumPy dense after 100 steps
+    n_check = 50 if quick else 100
+    ref = numpy_dense_steps(state, pk, n_check)
+    out = dem.run(scene, params, state, n_check, chunk_steps=n_check)
+    dev = max(float(np.max(np.abs(np.asarray(a) - b))) for a, b in zip(out.state.pos, ref))
+    results["trajectory_max_deviation_um_vs_numpy"] = dev
+    log(f"dem_speed: engine vs NumPy after {n_check} steps: max |dx| = {dev:.2e} µm")
+
+    for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
+        p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
+        s, nb = dem.initialize(scene, p, dem.cast_floats(state, dtype))
+        chunk = _driver._compiled_chunk(scene, n_steps, None, False)
+        done = jnp.zeros((), bool)
+        jax.block_until_ready(chunk(p, s, nb, done))  # compile
+        best = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            o = jax.block_until_ready(chunk(p, s, nb, done))
+            best = min(best, time.perf_counter() - t0)
+        builds = int(o[1].builds)
+        t0 = time.perf_counter()
+        dem.run(scene, p, s, n_steps, chunk_steps=n_steps, check_dt=False)
+        t_run = time.perf_counter() - t0
+        results[name] = {"steps_per_s_scan": n_steps / best,
+                         "steps_per_s_run": n_steps / t_run,
+                         "neighbor_builds": builds, "flags": int(o[3])}
+        log(f"dem_speed: {name}: {n_steps / best:,.0f} steps/s (scan), "
+            f"{n_steps / t_run:,.0f} steps/s (run()), {builds} neighbour builds")
+
+    n_np = 5 if quick else 20
+    t0 = time.perf_counter()
+    numpy_dense_steps(state, pk, n_np)
+    t_np = time.perf_counter() - t0
+    results["numpy_dense"] = {"steps_per_s": n_np / t_np, "steps_timed": n_np}
+    log(f"dem_speed: NumPy dense: {n_np / t_np:,.1f} steps/s")
+    results["machine"] = machine()
+    write_json("dem_speed", results)
+    return results
+
+
+if __name__ == "__main__":
+    run(quick="--quick" in sys.argv)
