@@ -60,12 +60,13 @@ class SweepResult:
 
     def plot(self, output: str = "force", ax=None, **kwargs):
         """A line (one axis) or a log–log colour map (two axes) of ``values[output]``."""
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
 
         names = list(self.axes)
         data = np.asarray(self.values[output], dtype=float)
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(5, 4), layout="constrained")
+        if ax is None:  # a plain Figure, not registered with pyplot (shown once in notebooks)
+            fig = Figure(figsize=(5, 4), layout="constrained")
+            ax = fig.add_subplot()
         else:
             fig = ax.figure
         if len(names) == 1:
