@@ -61,10 +61,14 @@ def _git() -> dict:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
                               text=True, timeout=10).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--", "jaxseep"], cwd=root,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+                               capture_output=True, text=True, timeout=10).stdout
     except (OSError, subprocess.SubprocessError):
         return {}
-    return {"git_commit": head, "jaxseep_sources_modified": bool(dirty)} if head else {}
+    files = [line[3:] for line in dirty.splitlines() if line.strip()]
+    out = {"git_commit": head, "jaxseep_sources_modified": bool(files)}
+    if files:
+        out["jaxseep_modified_files"] = files[:30]
+    return out if head else {}
 
 
 def machine() -> dict:
