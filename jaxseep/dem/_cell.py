@@ -11,30 +11,48 @@ cut-off 0.3 µm); a top plate descending at constant speed (0.025 µm/s); ``ε =
 
 What it does not state is chosen here, documented in :class:`CellConfig`, and configurable:
 
-- **Dynamics: overdamped** (``drag dx/dt = F``, explicit Euler; the engine's ``"overdamped"``
-  integrator), the quasi-static limit of damped DEM. Equilibria are those of the paper's model
-  (damping never changes them) and there are no inertial transients, so the paper's time step of
-  1e-7 s (set by its masses) is not needed: the step is set by the overdamped stability limit
-  ``dt < 2 drag / lambda_max(K)``. With ``drag = 0.05 nN s/µm`` (a particle of 0.35 µm in a medium
-  about 1000x as viscous as water, the order of cytoplasm) the paper's plate speed of 0.025 µm/s
-  is kept, and ``dt = 0.01 s`` is about a third of the stability limit. Quasi-staticity is not
-  assumed but measured (``benchmarks/cell_convergence.py``: ``ε*`` under ``dt/2`` and
-  ``speed/2``).
+- **Dynamics: velocity Verlet with a global viscous drag and mass scaling** (the engine's
+  ``"verlet"`` integrator, ``Scene.drag``). The paper's 1e-7 s step and 0.025 µm/s plate mean
+  billions of steps; what matters for the result is only that the response is quasi-static, so
+  the time scale is chosen for that: masses from a density of 2e-3 nN s^2/µm^3 (a fictitious
+  inertia: quasi-static runs may scale masses freely, equilibria do not depend on them), the
+  membrane's mass scaled up 10x (``membrane_mobility = 0.1``: ``State.mobile`` divides the
+  acceleration, so it acts as a mass factor) so that the stiff ring and the soft cytoplasm
+  have similar frequencies, and a drag of 1.5e-3 nN s/µm, about critical for the cell's
+  slowest (squash) mode, so a disturbance dies out in about 1 s while high-frequency
+  rattling is not over-damped (the paper's warning: too much damping stops motion from
+  spreading and makes transient seepage more likely). The stable step is then about 0.024 s
+  (:func:`stability_dt`); ``dt = 0.01 s``. The plate keeps the paper's speed, 0.025 µm/s:
+  with a relaxation time estimated at about 1 s the plate moves some 0.025 µm (ε ~ 0.002) per
+  relaxation time. An overdamped scheme (``drag dx/dt = F``) was tried first: the diffusive
+  relaxation of the soft cytoplasm left a visible pressure gradient (loaded rim, unloaded
+  centre, D = 18.8 µm) after 100 s of relaxation, at a stable step no larger than Verlet's.
+  Quasi-staticity is not assumed but measured (``benchmarks/cell_convergence.py``: ``ε*``
+  under ``dt/2`` and ``speed/2``).
 - **Absolute kmm = 10 nN/µm^2 (1e4 N/m^2)**: the only absolute force scale the paper fixes is the
-  adhesion; with this kmm the adhesion energy per length (about 1.4e-3 nN) is a tenth of the ring
-  tension, which flattens the base visibly without spreading the cell.
+  adhesion; with this kmm the adhesion energy per length (about 1.4e-3 nN) is small against the
+  ring tension (about 0.2 nN), so it flattens the base a little without spreading the cell.
 - **Ring springs**: rest length ``bond_rest`` (centre to centre) shorter than ``2 Rm``, so that
   the ring is under tension at every size; at ``D = 16.3`` the centre spacing is about 0.324 µm
   and the tension is ``kmm Rm (0.324 - bond_rest) / 2``. This tension sets the internal pressure
   (Laplace, ``P = T / R``) that pushes cytoplasm into the membrane gaps, so ``bond_rest`` is the
   calibration knob of ``ε*`` (see ``benchmarks/cell_eps_star.py``).
-- **Cytoplasm stiffness** ``k_cytoplasm``: soft (the paper's nominal cytoplasm area is about 1.7
-  times the cell's, so the cytoplasm is heavily overlapped); chosen so that the initialised cell
-  has ``D = 16.3 ± 0.5``. Membrane-membrane contacts use ``k_membrane = kmm``; wall and plate
-  ``k_wall = kmm``.
+- **Ring springs**, continued: ``bond_rest = 0.05 µm`` (tension about 0.21 nN at ``D``) was
+  calibrated against the paper's table (0.1 µm: ε* too high at low ratios; 0 µm: the cell
+  leaks at 0.0445 before compression).
+- **Cytoplasm stiffness** ``k_cytoplasm = 0.245 nN/µm^2``: soft (the paper's nominal cytoplasm
+  area is about 1.7 times the cell's, so the cytoplasm is heavily overlapped, mean overlap about
+  0.14 µm); chosen with ``bond_rest`` so that the initialised cell has ``D = 16.3 ± 0.5``
+  (measured 16.33-16.42 over the eight shipped seeds). Membrane-membrane contacts use
+  ``k_membrane = kmm``; wall and plate ``k_wall = kmm``.
 - **Growth**: every cytoplasm particle grows at the same rate, so all reach twice their initial
   area together and divide at once (each into two daughters of the parent's half area, placed
-  along a random direction); the rate is slow against the packing's relaxation.
+  along a random direction); the rate is slow against the packing's relaxation. Meanwhile the
+  springs' rest length is lowered linearly from the initial spacing (0.61 µm) to ``bond_rest``,
+  so the ring contracts slowly: a ring contracting at full tension sweeps the sparse cytoplasm
+  out through its still wide gaps (tried: 39 of 68 particles of the small cell leaked).
+- **Initialisation kmp**: ``init_kmp_ratio = 0.2``, above the paper's range, so that the
+  initialisation never leaks.
 - **The ratio kmp/kmm at initialisation**: the cell is initialised once per seed at
   ``init_kmp_ratio`` and shared by the compressions at every ratio, each of which starts by
   relaxing the cell at its own ``kmp`` with the plate touching (``relax_time``). A shared packing
@@ -555,7 +573,8 @@ class Compression:
     """Result of :func:`compress`.
 
     - ``status``: ``"seeped"`` (first seepage during the compression), ``"held"`` (no seepage up
-      to ``eps_max``), ``"incomplete"`` (stopped by ``max_chunks`` before either), or ``"seeped_before_compression"`` (the cell leaked while it was
+      to ``eps_max``), ``"incomplete"`` (stopped by ``max_chunks`` before either), or
+      ``"seeped_before_compression"`` (the cell leaked while it was
       initialised or relaxed at this kmp, before the plate moved; then ``eps_star`` is None).
     - ``eps_star``: ``ε`` at the first seepage (None unless ``status == "seeped"``).
     - ``seeped_particle`` (state index), ``gap`` (``i`` of the membrane gap ``(i, i+1)``),

@@ -1,0 +1,83 @@
+"""``jaxseep cell`` and ``jaxseep cell init`` (issue 5): JSON contract, files, errors."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from jaxseep.cli import main
+
+
+@pytest.fixture(autouse=True)
+def cache(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path_factory.getbasetemp() / "jaxseep-cache"))
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cell_json_and_files(capsys, tmp_path):
+    code, out, err = run(capsys, "cell", "--small", "--kmp-ratio", "0.0762", "--eps-max", "0.2",
+                         "--json", "--quiet", "--out", str(tmp_path), "--xyz")
+    assert code == 0, err
+    d = json.loads(out)
+    for key in ("eps_star", "diameter", "n_membrane", "n_cytoplasm", "steps", "wall_time_s",
+                "seeped_particle", "kmp", "kmm", "status", "kmp_ratio"):
+        assert key in d
+    assert d["n_membrane"] == 60 and d["n_cytoplasm"] == 136
+    assert d["kmp"] == pytest.approx(0.0762 * d["kmm"])
+    assert d["stiffness_units"] == "nN/um^2"
+    assert (d["eps_star"] is None) == (d["status"] != "seeped")
+    for name in ("cell_snapshot.png", "cell_force.png", "cell_force.csv", "cell_result.json",
+                 "cell_final.xyz"):
+        assert (tmp_path / name).stat().st_size > 100
+    csv = np.loadtxt(tmp_path / "cell_force.csv", delimiter=",", skiprows=1)
+    assert csv.shape[1] == 4 and np.all(np.diff(csv[:, 1]) > 0)
+
+
+def test_cell_seeds_json(capsys):
+    code, out, err = run(capsys, "cell", "--small", "--seeds", "2", "--kmp-ratio", "0.0762",
+                         "--eps-max", "0.05", "--json", "--quiet")
+    assert code == 0, err
+    d = json.loads(out)
+    for key in ("eps_star_mean", "eps_star_std", "eps_star_all", "status_all", "runs"):
+        assert key in d
+    assert len(d["eps_star_all"]) == 2 and d["seeds"] == [0, 1]
+
+
+def test_cell_text_output(capsys):
+    code, out, err = run(capsys, "cell", "--small", "--eps-max", "0.05", "--quiet")
+    assert code == 0 and "kmp/kmm = 0.0762" in out and "D = " in out
+
+
+def test_cell_init(capsys, tmp_path):
+    from jaxseep.dem import CellConfig, io
+
+    f = tmp_path / "c.npz"
+    code, out, err = run(capsys, "cell", "init", "--small", "--seed", "0", "--out", str(f),
+                         "--json", "--quiet")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["n_membrane"] == 60 and d["file"] == str(f)
+    cell = io.load_cell(f, config=CellConfig.small(), seed=0)
+    assert cell.diameter == pytest.approx(d["diameter"])
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["cell", "--kmp-ratio", "-1"], "kmp-ratio"),
+    (["cell", "--eps-max", "1.5", "--small"], "eps-max"),
+    (["cell", "--resume", "--small"], "--checkpoint"),
+    (["cell", "--seeds", "0", "--small"], "--seeds"),
+    (["cell", "init"], "--out"),
+])
+def test_cell_errors(capsys, argv, msg):
+    with pytest.raises(SystemExit) as exc:
+        code = main(argv)
+        raise SystemExit(code)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
