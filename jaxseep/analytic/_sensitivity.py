@@ -102,10 +102,13 @@ def _elasticity(params: Params, law, pore, index: int):
     return dforce / force
 
 
+def _elasticities(params: Params, law, pore) -> Sensitivity:
+    return Sensitivity(*[_elasticity(params, law, pore, i) for i in range(4)])
+
+
 @functools.partial(jax.jit, static_argnames=("law", "pore"))
 def _sensitivity(params: Params, law, pore) -> Sensitivity:
-    params = _broadcast(params)
-    return Sensitivity(*[_elasticity(params, law, pore, i) for i in range(4)])
+    return _elasticities(_broadcast(params), law, pore)
 
 
 def sensitivity(params: Params, law="linear", *, pore=2) -> Sensitivity:
@@ -190,6 +193,26 @@ def best_radius(params: Params, law="linear", which: str = "rm", *, pore=2) -> R
     return _best_radius(params, law, which, get_pore(pore))
 
 
+def _gains(params: Params, law, pore, force):
+    contact = max_seepage_rigid_contact(params, pore=pore).force
+    membrane = max_seepage_rigid_membrane(params, law, pore=pore).force
+    rm = _best_radius(params, law, "rm", pore)
+    rp = _best_radius(params, law, "rp", pore)
+    gain = Sensitivity(
+        kmp=contact / force,
+        kmm=membrane / force,
+        rm=jnp.maximum(rm.force / force, 1.0),
+        rp=jnp.maximum(rp.force / force, 1.0),
+    )
+    return gain, rm
+
+
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _max_gain(params: Params, law, pore) -> Sensitivity:
+    params = _broadcast(params)
+    return _gains(params, law, pore, _force(params, law, pore))[0]
+
+
 def max_gain(params: Params, law="linear", *, pore=2) -> Sensitivity:
     """The largest factor by which each lever alone can raise max Fseep (``>= 1``, or ``inf``).
 
@@ -199,17 +222,7 @@ def max_gain(params: Params, law="linear", *, pore=2) -> Sensitivity:
     """
     law = check_law(law)
     check_params(params)
-    force = max_seepage(params, law, pore=pore).force
-    contact = max_seepage_rigid_contact(params, pore=pore).force
-    membrane = max_seepage_rigid_membrane(params, law, pore=pore).force
-    rm = best_radius(params, law, "rm", pore=pore)
-    rp = best_radius(params, law, "rp", pore=pore)
-    return Sensitivity(
-        kmp=contact / force,
-        kmm=membrane / force,
-        rm=jnp.maximum(rm.force / force, 1.0),
-        rp=jnp.maximum(rp.force / force, 1.0),
-    )
+    return _max_gain(params, law, get_pore(pore))
 
 
 class Advice(NamedTuple):
@@ -243,22 +256,28 @@ def advise(params: Params, law="linear", step: float = 0.1, *, pore=2) -> Advice
     check_params(params)
     if not (isinstance(step, (int, float)) and 0.0 < step < 1.0):
         raise ValueError(f"step: must be a fraction between 0 and 1, got {step!r}")
+    return _advise(params, law, float(step), get_pore(pore))
+
+
+@functools.partial(jax.jit, static_argnames=("law", "pore"))
+def _advise(params: Params, law, step, pore) -> Advice:
+    # one compiled program for everything the advisor reports
     params = _broadcast(params)
-    force = max_seepage(params, law, pore=pore).force
-    elasticity = sensitivity(params, law, pore=pore)
+    force = _force(params, law, pore)
+    elasticity = _elasticities(params, law, pore)
     direction = Sensitivity(*[jnp.where(e < 0, -1.0, 1.0) for e in elasticity])
     # the four one-lever changes, stacked on a leading axis: one solver call
     stacked = Params(*[
         jnp.stack([p * (1.0 + step * d) if i == j else p for j, d in enumerate(direction)])
         for i, p in enumerate(params)
     ])
-    changed = max_seepage(stacked, law, pore=pore).force
-    step_gain = Sensitivity(*(changed / force))
+    step_gain = Sensitivity(*(_force(stacked, law, pore) / force))
+    gain, rm = _gains(params, law, pore, force)
     return Advice(
         force=force,
         elasticity=elasticity,
         direction=direction,
         step_gain=step_gain,
-        max_gain=max_gain(params, law, pore=pore),
-        best_rm=best_radius(params, law, "rm", pore=pore).radius,
+        max_gain=gain,
+        best_rm=rm.radius,
     )

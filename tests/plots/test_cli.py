@@ -63,11 +63,11 @@ def test_advise_json_contract(capsys):
 
 
 def test_advise_text_names_the_levers_and_limits(capsys):
-    assert main(["advise", "--kmp", "1e3", "--kmm", "1e5", "--rm", "1e-6", "--rp", "1e-6",
-                 "--law", "hertz", "--step", "5"]) == 0
+    assert main(["advise", "--kmp", "1e3", "--kmm", "1e5", "--rm", "3e-6", "--rp", "1e-6",
+                 "--step", "5"]) == 0
     text = capsys.readouterr().out
     assert "raising kmp by 5% raises max Fseep by" in text
-    assert "lowering rm by 5%" in text  # Hertz, soft contact: equal radii are past the optimum
+    assert "lowering rm by 5%" in text  # soft contact: rm = 3 rp is past the optimum 1.58 rp
     assert "rigid-contact limit" in text and "rigid-membrane limit" in text
     assert "no bound" in text
 

@@ -33,9 +33,10 @@ def test_registry_lists_the_papers_figures():
     assert all(callable(f) for f in plots.FIGURES.values())
 
 
-@pytest.fixture(scope="module")
-def fig3():
-    return plots.fig3()
+@pytest.fixture(scope="module", params=[3, 8], ids=["fig3-linear", "fig8-hertz"])
+def fig3(request):
+    """Figs. 3 and 8 share their layout; the claims they show hold for both laws."""
+    return plots.FIGURES[request.param]()
 
 
 def test_fig3_panels_and_curves(fig3):
@@ -62,7 +63,7 @@ def test_fig3f_approaches_the_rigid_contact_limit_from_below(fig3):
     for colour, (_, y) in solid.items():
         assert np.all(np.diff(y) > 0)  # C3
         assert np.all(y < limits[colour])
-        assert y[-1] > 0.99 * limits[colour]
+        assert y[-1] > 0.97 * limits[colour]  # at kmp/kmm = 1e3; Hertz converges as k^(-2/3)
 
 
 def test_fig4_membrane_radius_optimum_and_membrane_limit():
@@ -97,3 +98,15 @@ def test_fig7_draws_three_rows_of_particles():
     # at the maximum the rigid-contact push is the largest of the three
     forces = [float(ax.get_title().split("Fseep = ")[1]) for ax in drawings[2::5]]
     assert forces[0] > forces[2] and forces[1] > forces[2]
+
+
+def test_fig9_relative_differences_vanish_for_rigid_contacts():
+    """(18), (19): both laws tend to the same rigid-contact limit (14) as kmp/kmm grows."""
+    fig = plots.fig9()
+    assert _panel_labels(fig) == ["a)", "b)", "c)", "d)"]
+    for ax in fig.axes[2:]:
+        curves, _ = _solid_and_limits(ax)
+        assert len(curves) == 3
+        for x, y in curves.values():
+            assert x[-1] >= 1e3 and abs(y[-1]) < 3.0  # percent
+            assert np.ptp(y) > 5.0  # but the laws do differ at soft contacts
