@@ -29,8 +29,9 @@ How far each lever can go (``max_gain``):
   ``~Rp``, becomes the soft spring: ``F ∝ Rm^(-1/2)``). So C2 ("max Fseep increases with Rm")
   turns: beyond ``Rm*`` a larger membrane particle *lowers* the force. For the linear law
   ``Rm*/Rp ≈ 1.57`` for ``kmp << kmm`` (the rigid-membrane optimum) and ``Rm*/Rp ≈ kmp/kmm`` for
-  ``kmp >> kmm``; only as ``kmp -> inf`` does the optimum escape to infinity. :func:`best_radius`
-  locates the optimum as the root of ``e_rm`` by bisection in ``ln Rm``.
+  ``kmp >> kmm``; only as ``kmp -> inf`` does the optimum escape to infinity. With the Hertzian
+  law and ``kmp << kmm``, ``Rm* ≈ 0.57 Rp``: equal radii are already past the optimum there.
+  :func:`best_radius` locates the optimum as the root of ``e_rm`` by bisection in ``ln Rm``.
 """
 
 from __future__ import annotations
