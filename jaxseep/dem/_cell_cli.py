@@ -47,6 +47,25 @@ class _Progress:
             self.shown = False
 
 
+def _enable_compile_cache():
+    """Persist XLA compilations under the cell cache folder (``$JAXSEEP_CACHE/xla``): the
+    compression program takes seconds to compile, and a second ``jaxseep cell`` reuses it.
+    Left alone if the user configured a cache already."""
+    import jax
+
+    from jaxseep.dem._cell import cache_dir
+
+    try:
+        if jax.config.jax_compilation_cache_dir:
+            return
+        folder = cache_dir() / "xla"
+        folder.mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", str(folder))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _config(args):
     from jaxseep.dem._cell import CellConfig
 
@@ -79,6 +98,7 @@ def _compress(args) -> int:
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint FILE")
     t0 = time.perf_counter()
+    _enable_compile_cache()
     config = _config(args)
     seeds = _seeds(args)
     if args.checkpoint and len(seeds) > 1:
@@ -188,6 +208,7 @@ def _init(args) -> int:
 
     if args.seed < 0:
         raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    _enable_compile_cache()
     config = _config(args)
     bar = _Progress(enabled=not args.quiet)
     try:
