@@ -88,20 +88,35 @@ class NeighborSpec:
         lo = lo - margin
         hi = hi + margin
         shape = tuple(int(max(1, math.ceil((h - l) / cell_size))) for l, h in zip(lo, hi))
-        trial = cls(skin=skin, capacity=1, cell_capacity=1, cell_size=cell_size,
-                    origin=tuple(float(x) for x in lo), shape=shape)
-        cid = np.asarray(jax.jit(_cell_ids, static_argnums=0)(trial, state.pos)[1])
+        # size the capacities on the concrete state with NumPy (no compilation needed)
         alive = np.asarray(state.alive)
-        max_cell = int(np.bincount(cid[alive], minlength=1).max()) if alive.any() else 1
-        trial = dataclasses.replace(trial, cell_capacity=max(1, max_cell),
-                                    capacity=max(1, max_cell * 3 ** len(shape)))
-        counts = jax.jit(build, static_argnums=0)(trial, state).max_count
-        max_count = int(counts)
+        cid = 0
+        stride = 1
+        for p, l, s in zip(pos, lo, shape):
+            cid = cid + np.clip(np.floor((p - l) / cell_size).astype(np.int64), 0, s - 1) * stride
+            stride *= s
+        max_cell = int(np.bincount(np.asarray(cid)[alive]).max()) if alive.any() else 1
+        max_count = _max_neighbor_count(pos, np.asarray(state.radius), alive, skin)
         if cell_capacity is None:
             cell_capacity = max(2, int(math.ceil(headroom * max_cell)))
         if capacity is None:
             capacity = max(2, int(math.ceil(headroom * max_count)))
-        return dataclasses.replace(trial, capacity=int(capacity), cell_capacity=int(cell_capacity))
+        return cls(skin=skin, capacity=int(capacity), cell_capacity=int(cell_capacity),
+                   cell_size=cell_size, origin=tuple(float(x) for x in lo), shape=shape)
+
+
+def _max_neighbor_count(pos, radius, alive, skin, block=512):
+    """Largest number of partners within ``r_i + r_j + skin`` (NumPy, blocks of rows)."""
+    pos = np.stack([np.asarray(p) for p in pos], axis=1)[alive]
+    radius = radius[alive]
+    n = len(radius)
+    best = 0
+    for start in range(0, n, block):
+        d2 = ((pos[start:start + block, None, :] - pos[None, :, :]) ** 2).sum(-1)
+        cut = radius[start:start + block, None] + radius[None, :] + skin
+        near = d2 < cut * cut
+        best = max(best, int(near.sum(axis=1).max()) - 1)  # minus the particle itself
+    return max(best, 1)
 
 
 @jax.tree_util.register_dataclass

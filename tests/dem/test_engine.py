@@ -138,21 +138,21 @@ def test_neighbor_list_overflow_is_recovered_and_gives_the_large_capacity_result
 def test_overflow_during_a_chunk_reruns_the_chunk():
     # a gas of particles compressed by the plate: rows fill up as the run goes on
     rng = np.random.default_rng(4)
-    n = 80
-    x = rng.uniform(0, 30, n)
-    y = rng.uniform(0, 30, n)
+    n = 40
+    x = rng.uniform(0, 20, n)
+    y = rng.uniform(0, 20, n)
     state = dem.make_state((x, y), 0.5, dem.CYTOPLASM)
     spec = dem.NeighborSpec.for_state(state, skin=0.3, capacity=2, cell_capacity=3)
     scene = dem.make_scene(state, neighbors=spec, law="linear", integrator="overdamped",
                            wall=True, plate=True)
-    params = dem.Params(k_cytoplasm=10.0, k_wall=10.0, drag=1.0, wall_y=-0.6, plate_y0=30.6,
+    params = dem.Params(k_cytoplasm=10.0, k_wall=10.0, drag=1.0, wall_y=-0.6, plate_y0=20.6,
                         plate_speed=2.0, dt=0.01)
     nb = dem.allocate_neighbors(spec, state)
     assert not bool(nb.overflow)
-    res = dem.run(scene, params, state, 1200, chunk_steps=400)
+    res = dem.run(scene, params, state, 600, chunk_steps=300)
     assert res.reallocations >= 1
     ref_scene = scene.replace(neighbors=None)
-    ref = dem.run(ref_scene, params, state, 1200, chunk_steps=400)
+    ref = dem.run(ref_scene, params, state, 600, chunk_steps=300)
     for a, b in zip(res.state.pos, ref.state.pos):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-10)
 

@@ -70,12 +70,12 @@ def test_reverse_mode_with_checkpointing_agrees_with_forward_mode():
         out, _, _, _ = dem.simulate(scene, p, state, N_STEPS, checkpoint=True)
         return out.pos[1][2]
 
-    grads = jax.grad(height)(params)
+    grads = jax.jit(jax.grad(height))(params)
+    tangents = jax.jit(jax.jacfwd(height))(params)  # forward mode, every leaf at once
     for name in ("kmp", "kmm", "load0", "drag"):
-        tangent = jax.jvp(height, (params,),
-                          (jax.tree.map(jnp.zeros_like, params).replace(
-                              **{name: jnp.ones_like(getattr(params, name))}),))[1]
-        np.testing.assert_allclose(float(getattr(grads, name)), float(tangent), rtol=1e-9)
+        np.testing.assert_allclose(float(getattr(grads, name)),
+                                   float(getattr(tangents, name)), rtol=1e-9, atol=1e-15)
+    assert float(grads.kmp) > 0  # a stiffer contact holds the probe higher
 
 
 def test_jvp_through_a_neighbour_list_run_is_finite():
