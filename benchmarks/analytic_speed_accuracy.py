@@ -193,6 +193,26 @@ def _value_fn(law: str, method: str, full: bool):
     return jax.jit(f)
 
 
+CHUNK = 8192
+
+
+@functools.lru_cache(maxsize=None)
+def _chunked_fn(law: str, method: str, chunk: int = CHUNK):
+    """The same kernel mapped (``jax.lax.map``) over chunks of ``chunk`` entries of a flat batch
+    (padded by repeating the last entry): each chunk's working set stays in cache and its Newton
+    loop stops at its own slowest entry. An experiment for the solver's owner, not the API."""
+    jax, jnp, analytic, _solve, laws = _jax()
+
+    def f(p):
+        n = p.kmp.shape[0]
+        m = -(-n // chunk) * chunk
+        q = analytic.Params(*(jnp.pad(x, (0, m - n), mode="edge").reshape(-1, chunk) for x in p))
+        out = jax.lax.map(lambda z: _solve._max_seepage(z, laws[law], method), q)
+        return jax.tree.map(lambda x: x.reshape(-1)[:n], out)
+
+    return jax.jit(f)
+
+
 @functools.lru_cache(maxsize=None)
 def _grad_fn(law: str, method: str):
     """``jax.grad`` of the summed force with respect to all four ``Params`` fields, jitted."""
@@ -343,8 +363,16 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
             "hertz_newton_f64_jvp": lambda: _jvp_fn("hertz", "auto")(p64, tangent),
             "closed_linear_f64_grad": lambda: _grad_fn("linear", "auto")(p64),
             "hertz_public_api_f64": public,
+            f"hertz_newton_f64_chunked{CHUNK}": lambda: _chunked_fn("hertz", "auto")(p64),
+            f"closed_linear_f64_chunked{CHUNK}": lambda: _chunked_fn("linear", "auto")(p64),
         })
     fast = {key: 3 for key in fns if key.startswith("closed")}
+    if extended:  # the chunked variant gives the same numbers
+        a = _chunked_fn("hertz", "auto")(p64).force
+        b = _value_fn("hertz", "auto", False)(p64)
+        chunk_diff = float(jnp.max(jnp.abs(a / b - 1)))
+        assert chunk_diff < 1e-13, f"chunked solve differs by {chunk_diff:.1e}"
+        log(f"  chunked vs one batch: max rel. difference {chunk_diff:.1e}")
     t = timeit_interleaved(fns, rounds=rounds, inner=fast)
     for key, v in t.items():
         log(f"  speed {key:30s} min {v['min'] * 1e3:9.2f} ms  median {v['median'] * 1e3:9.2f} ms")
@@ -397,7 +425,13 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
     if extended:
         ratios["jvp_over_value"] = ratio("hertz_newton_f64_jvp", "hertz_newton_f64_force_only")
         ratios["public_api_over_kernel"] = ratio("hertz_public_api_f64", "hertz_newton_f64")
+        ratios["public_api_over_kernel_paired_median"] = paired("hertz_public_api_f64", "hertz_newton_f64")
         ratios["public_api_overhead_s"] = t["hertz_public_api_f64"]["min"] - t["hertz_newton_f64"]["min"]
+        ratios["hertz_chunked_over_closed"] = ratio(f"hertz_newton_f64_chunked{CHUNK}", "closed_linear_f64")
+        ratios["hertz_chunked_over_unchunked_paired_median"] = paired(
+            f"hertz_newton_f64_chunked{CHUNK}", "hertz_newton_f64")
+        ratios["hertz_chunked_over_closed_chunked"] = ratio(
+            f"hertz_newton_f64_chunked{CHUNK}", f"closed_linear_f64_chunked{CHUNK}")
     iterations = {
         "f64": {
             "mean": float(its.mean()),
@@ -641,6 +675,7 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
     loops and the 1e5-point grid 200 / 20, ``rounds`` of interleaved timing 7 / 3.
     """
     t_start = time.perf_counter()
+    mach = machine()  # at the start: the commit measured, not the one at the end
     out_dir = results_dir(quick) if out_dir is None else out_dir
     n_acc = n_acc if n_acc is not None else (80 if quick else 1000)
     n_speed = n_speed if n_speed is not None else (250_000 if quick else 1_000_000)
@@ -685,7 +720,6 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
     for key, ok in checks.items():
         log(f"  target {key:36s} {'PASS' if ok else 'MISS'}")
 
-    mach = machine()
     result = {
         "suite": NAME,
         "quick": quick,
@@ -769,9 +803,14 @@ def tables(data: dict) -> str:
         out.append(f"| one parameter set per call: public API / jitted kernel | "
                    f"{_fmt_t(t['hertz_public_api_f64_one_point']['min'])} / "
                    f"{_fmt_t(t['hertz_kernel_f64_one_point']['min'])} | | |")
+    if "hertz_chunked_over_closed" in ratios:
+        out.append(f"| Hertz, same kernel `jax.lax.map`-ped over chunks of {CHUNK} (experiment) | "
+                   f"{_fmt_t(t[f'hertz_newton_f64_chunked{CHUNK}']['min'])} | "
+                   f"{ratios['hertz_chunked_over_closed']:.1f}x closed | |")
     if "public_api_over_kernel" in ratios:
         out.append(f"| public `analytic.max_seepage` (validation + host check) | "
-                   f"{_fmt_t(t['hertz_public_api_f64']['min'])} | {ratios['public_api_over_kernel']:.2f}x the kernel | |")
+                   f"{_fmt_t(t['hertz_public_api_f64']['min'])} | {ratios['public_api_over_kernel']:.2f}x the kernel "
+                   f"(paired median {ratios.get('public_api_over_kernel_paired_median', float('nan')):.2f}x) | |")
     out += [
         "",
         f"Newton iterations per entry (f64): mean {its['f64']['mean']:.1f}, median {its['f64']['median']:.0f}, "
