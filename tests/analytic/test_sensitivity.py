@@ -171,3 +171,26 @@ def test_best_membrane_radius_of_a_3d_pore():
     x = jnp.linspace(0.3, 1.0, 1401)
     grid = analytic.max_seepage(Params(1.0, 1.0, x, 1.0), "linear", pore=4).force
     np.testing.assert_allclose(best.radius, x[np.argmax(np.asarray(grid))], atol=1e-3)
+
+
+def test_advise_batched_matches_pointwise_and_steps_are_exact():
+    params = Params(jnp.array([0.01, 1.0, 100.0]), 1.0, jnp.array([1.0, 3.0, 0.5]), 1.0)
+    batch = analytic.advise(params, "linear", 0.1)
+    for i in range(3):
+        one = analytic.advise(Params(*[jnp.asarray(p, float).reshape(-1)[min(i, jnp.size(p) - 1)]
+                                       for p in params]), "linear", 0.1)
+        for a, b in zip(jax.tree_util.tree_leaves(batch), jax.tree_util.tree_leaves(one)):
+            np.testing.assert_allclose(np.asarray(a)[i], b, rtol=1e-10)
+    # rm = 3 rp at kmp/kmm = 1 is past the optimum (2.69 rp): the advisor lowers it
+    assert float(batch.direction.rm[1]) == -1.0 and float(batch.best_rm[1]) < 3.0
+    # step gains are the full solver's, not the linearisation
+    up = analytic.max_seepage(Params(params.kmp * 1.1, 1.0, params.rm, 1.0)).force
+    np.testing.assert_allclose(batch.step_gain.kmp, up / batch.force, rtol=1e-12)
+    with pytest.raises(ValueError, match="step"):
+        analytic.advise(params, "linear", 1.5)
+
+
+def test_best_radius_under_jit():
+    f = jax.jit(lambda p: analytic.best_radius(p, "linear", "rm").radius)
+    np.testing.assert_allclose(f(Params(1.0, 1.0, 1.0, 2.0)),
+                               2.0 * analytic.best_radius(Params(1.0, 1.0, 1.0, 1.0)).radius, rtol=1e-9)
