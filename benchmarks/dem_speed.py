@@ -139,11 +139,20 @@ def run(quick: bool = False) -> dict:
     params = dem.Params(**pk)
     st0, nb0 = dem.initialize(scene, params, state)
     dt = 0.5 * float(dem.critical_dt(scene, params, st0, nb0))
-    params = params.replace(dt=dt)
-    pk["dt"] = dt
     n_steps = 200 if quick else 1000
+    # settle the packing first (strong drag, plate at rest), untimed; then a quasi-static
+    # compression: the plate moves 0.05 µm per 1000 steps
+    settle = dem.run(scene, params.replace(dt=dt, drag=1.0, plate_speed=0.0), state,
+                     500 if quick else 3000, chunk_steps=500)
+    scene = settle.scene
+    state = settle.state.replace(time=jnp.zeros_like(settle.state.time),
+                                 vel=tuple(jnp.zeros_like(v) for v in settle.state.vel))
+    pk.update(dt=dt, plate_speed=0.05 / (1000 * dt),
+              plate_y0=float(jnp.max(state.pos[1] + state.radius)))
+    params = dem.Params(**pk)
     results = {"n_particles": state.n, "n_membrane": N_MEMBRANE, "n_cytoplasm": N_CYTOPLASM,
-               "steps_timed": n_steps, "dt_s": dt, "neighbor_spec": repr(scene.neighbors)}
+               "steps_timed": n_steps, "dt_s": dt, "plate_speed_um_per_s": pk["plate_speed"],
+               "neighbor_spec": repr(scene.neighbors)}
 
     # trajectory check: engine vs NumPy dense after 100 steps
     n_check = 50 if quick else 100
@@ -165,8 +174,9 @@ def run(quick: bool = False) -> dict:
             o = jax.block_until_ready(chunk(p, s, nb, done))
             best = min(best, time.perf_counter() - t0)
         builds = int(o[1].builds)
+        dem.run(scene, p, s, n_steps, chunk_steps=n_steps)  # compiles the driver's helpers
         t0 = time.perf_counter()
-        dem.run(scene, p, s, n_steps, chunk_steps=n_steps, check_dt=False)
+        dem.run(scene, p, s, n_steps, chunk_steps=n_steps)
         t_run = time.perf_counter() - t0
         results[name] = {"steps_per_s_scan": n_steps / best,
                          "steps_per_s_run": n_steps / t_run,

@@ -236,11 +236,14 @@ def build(spec: NeighborSpec, state) -> NeighborList:
     ok = (cand < n) & (cand != jnp.arange(n)[:, None]) & (d2 < cut * cut) & alive[:, None]
     row_count = jnp.sum(ok, axis=1)
     max_count = jnp.max(row_count).astype(jnp.int32)
-    slot = jnp.cumsum(ok, axis=1) - 1
-    slot = jnp.where(ok & (slot < K), slot, K)
+    # running count of accepted candidates along each row, as a product with a triangular
+    # matrix (exact in float32 for counts < 2^24; much faster on CPU than cumsum's window)
+    upper = jnp.triu(jnp.ones((ok.shape[1], ok.shape[1]), jnp.float32))
+    slot = jnp.dot(ok.astype(jnp.float32), upper).astype(jnp.int32) - 1
+    slot = jnp.where(ok & (slot < K), slot, K)  # slot K: out of bounds, dropped
     rows = jnp.broadcast_to(jnp.arange(n)[:, None], slot.shape)
-    rows_table = jnp.full((n, K + 1), n, jnp.int32).at[rows, slot].set(
-        cand.astype(jnp.int32))[:, :K]
+    rows_table = jnp.full((n, K), n, jnp.int32).at[rows, slot].set(
+        cand.astype(jnp.int32), mode="drop", indices_are_sorted=True, unique_indices=True)
     idx, rsum, reff, kind = _slot_data(rows_table, state)
     overflow = (max_count > K) | (max_cell > C)
     return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(pos),
