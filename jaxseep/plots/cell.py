@@ -40,7 +40,8 @@ def draw_particles(ax, x, y, r, alive, n_membrane, *, values=None, cmap="Blues",
     if values is not None:
         v = np.asarray(values)[cyt]
         pc.set_array(v)
-        pc.set_clim(0.0, vmax if vmax is not None else max(float(np.max(v)), 1e-30))
+        lo, hi = (np.percentile(v, [2, 99.5]) if v.size else (0.0, 1.0))
+        pc.set_clim(float(lo), vmax if vmax is not None else max(float(hi), float(lo) + 1e-30))
     else:
         pc.set_facecolor("#9ecae1")
     ax.add_collection(pc)
@@ -62,14 +63,22 @@ def draw_particles(ax, x, y, r, alive, n_membrane, *, values=None, cmap="Blues",
     return pc
 
 
-def snapshot(result, *, title=None, figsize=(6.5, 5.0)):
+def snapshot(result, *, title=None, figsize=None):
     """The paper's Fig. 11 for a :class:`~jaxseep.dem.Compression` (the state at the first
-    seepage, or at the end) or a :class:`~jaxseep.dem.Cell` (the initialised cell)."""
+    seepage, or at the end) or a :class:`~jaxseep.dem.Cell` (the initialised cell).
+
+    The colour scale runs from the 2nd to the 99.5th percentile of the cytoplasm's contact
+    loads (darker: higher), so that the load pattern shows."""
     from jaxseep.dem._cell import contact_load
 
+    state = result.state
+    if figsize is None:
+        xs = np.asarray(state.pos[0])[np.asarray(state.alive)]
+        ys = np.asarray(state.pos[1])[np.asarray(state.alive)]
+        w, h = np.ptp(xs) + 2.0, np.ptp(ys) + 2.0
+        figsize = (7.5, float(np.clip(6.2 * h / w + 1.0, 2.6, 6.5)))
     fig = _figure(figsize)
     ax = fig.add_subplot()
-    state = result.state
     if hasattr(result, "config"):  # a Cell
         n_m, params, marked = result.config.n_membrane, None, None
         load = contact_load(result)
@@ -92,7 +101,7 @@ def snapshot(result, *, title=None, figsize=(6.5, 5.0)):
     if plate is not None:
         ax.axhline(plate, color="k", linewidth=2.0)
         ax.set_ylim(-0.5, plate + 0.8)
-    fig.colorbar(pc, ax=ax, shrink=0.8, label="sum of contact forces on particle [nN]")
+    fig.colorbar(pc, ax=ax, shrink=0.9, label="contact load [nN]\n(sum of |F| on particle)")
     ax.set_xlabel("x [µm]")
     ax.set_ylabel("y [µm]")
     ax.set_title(label, fontsize=10)
@@ -113,7 +122,7 @@ def force_curve(results, *, labels=None, figsize=(5.5, 3.8)):
             ax.plot([res.eps_star], [res.plate_force[i]], "o", color=line.get_color(),
                     markeredgecolor="k")
             ax.annotate(f"ε* = {res.eps_star:.3f}", (res.eps_star, res.plate_force[i]),
-                        xytext=(-60, 10), textcoords="offset points", fontsize=8)
+                        xytext=(-75, -4), textcoords="offset points", fontsize=8)
     ax.set_xlabel("compression ratio ε = l / D")
     ax.set_ylabel("plate force [nN]")
     ax.set_xlim(left=0.0)
