@@ -25,6 +25,8 @@ from jaxseep.dem._driver import RunResult, SimulationError, run, simulate
 from jaxseep.dem._detect import HeldOrSeeped, ProbeSeeped, gap_signed_distance
 from jaxseep.dem.scenes import three_particle
 from jaxseep.dem._protocols import SeepageMeasurement, three_particle_seepage
+from jaxseep.dem import io  # noqa: E402  (npz checkpoints, extended XYZ)
+from jaxseep.dem.io import load_state, save_state, write_xyz
 
 __all__ = [
     "CYTOPLASM", "MEMBRANE", "State", "make_state", "stack_trees", "broadcast_tree", "cast_floats",
@@ -37,6 +39,7 @@ __all__ = [
     "SimulationError", "RunResult", "simulate", "run",
     "gap_signed_distance", "ProbeSeeped", "HeldOrSeeped",
     "three_particle", "three_particle_seepage", "SeepageMeasurement",
+    "io", "save_state", "load_state", "write_xyz",
 ]
 
 # the cell experiment (SPEC §2): initialisation, compression, seepage detection, files

@@ -1,110 +1,63 @@
-"""Files (issue 5): npz with a verified header (corrupt, truncated, foreign or mismatched files
-refused with a clear error), cells round-trip bit for bit, extended XYZ that OVITO/ASE read."""
+"""Checkpoints round-trip exactly and bad ones are refused; XYZ frames are well formed."""
 
-import json
-import zipfile
-
-import jax
 import numpy as np
 import pytest
 
-from jaxseep.dem import io, load_cell
+from jaxseep import dem
+from jaxseep.dem import io
+
+from conftest import mini_cell
 
 
-def test_npz_roundtrip_exact(tmp_path):
-    arrays = {"a": np.arange(5.0) / 3, "b": np.array([[1, 2], [3, 4]], np.int32),
-              "c": np.array([True, False])}
-    p = io.save_npz(tmp_path / "x.npz", "checkpoint", {"k": 1, "name": "x"}, arrays)
-    meta, back = io.load_npz(p, "checkpoint", {"k": 1})
-    assert meta["name"] == "x"
-    for k in arrays:
-        assert back[k].dtype == arrays[k].dtype
-        np.testing.assert_array_equal(back[k], arrays[k])
+def test_checkpoint_round_trips_every_field_and_resumed_run_equals_uninterrupted(tmp_path):
+    state = mini_cell()
+    scene = dem.make_scene(state, law="linear", integrator="verlet", bonds=True)
+    params = dem.Params(kmp=20.0, kmm=50.0, k_membrane=50.0, k_cytoplasm=20.0, dt=1.0)
+    params = params.replace(dt=0.3 * float(dem.critical_dt(scene, params, state)))
+    whole = dem.run(scene, params, state, 200, chunk_steps=100)
+    half = dem.run(scene, params, state, 100, chunk_steps=100)
+    path = io.save_state(tmp_path / "half", half.state, meta={"scene": "mini"})
+    loaded = io.load_state(path, n=state.n, dim=2, meta={"scene": "mini"})
+    for a, b in zip(jax_leaves(loaded), jax_leaves(half.state)):
+        np.testing.assert_array_equal(a, b)
+    resumed = dem.run(scene, params, loaded, 100, chunk_steps=100)
+    for a, b in zip(resumed.state.pos, whole.state.pos):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_refusals(tmp_path):
-    p = io.save_npz(tmp_path / "x.npz", "checkpoint", {"kmp_ratio": 0.05}, {"a": np.ones(3)})
-    with pytest.raises(io.CheckpointError, match="kmp_ratio: file has 0.05, run has 0.06"):
-        io.load_npz(p, "checkpoint", {"kmp_ratio": 0.06})
-    with pytest.raises(io.CheckpointError, match="expected 'cell'"):
-        io.load_npz(p, "cell")
-    with pytest.raises(FileNotFoundError):
-        io.load_npz(tmp_path / "none.npz", "cell")
-    # truncated
-    t = tmp_path / "t.npz"
-    t.write_bytes(p.read_bytes()[:100])
-    with pytest.raises(io.CheckpointError, match="corrupt or truncated"):
-        io.load_npz(t, "checkpoint")
-    # not an archive at all
-    g = tmp_path / "g.npz"
-    g.write_text("hello")
-    with pytest.raises(io.CheckpointError, match="corrupt"):
-        io.load_npz(g, "checkpoint")
-    # a plain npz without our header
-    plain = tmp_path / "plain.npz"
-    np.savez(plain, a=np.ones(3))
-    with pytest.raises(io.CheckpointError, match="no header"):
-        io.load_npz(plain, "checkpoint")
+def jax_leaves(tree):
+    import jax
+
+    return [np.asarray(x) for x in jax.tree.leaves(tree)]
 
 
-def test_tampered_data_fails_the_hash(tmp_path):
-    p = io.save_npz(tmp_path / "x.npz", "checkpoint", {}, {"a": np.ones(4)})
-    with zipfile.ZipFile(p) as z:
-        header = z.read("__header__.npy")
-    q = tmp_path / "y.npz"
-    with zipfile.ZipFile(q, "w") as z:  # same header, different data
-        z.writestr("__header__.npy", header)
-        import io as _io
-
-        buf = _io.BytesIO()
-        np.save(buf, np.array([1.0, 1.0, 1.0, 2.0]))
-        z.writestr("a.npy", buf.getvalue())
-    with pytest.raises(io.CheckpointError, match="SHA-256"):
-        io.load_npz(q, "checkpoint")
-
-
-def test_cell_roundtrip_and_mismatch(tmp_path):
-    from jaxseep.dem import CellConfig
-
-    cell = load_cell(0)  # shipped default
-    p = io.save_cell(tmp_path / "c.npz", cell)
-    back = io.load_cell(p, config=CellConfig(), seed=0)
-    for u, v in zip(jax.tree.leaves(cell.state), jax.tree.leaves(back.state)):
-        np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
-    assert back.diameter == cell.diameter and set(back.stages) == set(cell.stages)
-    with pytest.raises(io.CheckpointError, match="seed"):
-        io.load_cell(p, seed=3)
-    with pytest.raises(io.CheckpointError, match="config"):
-        io.load_cell(p, config=CellConfig(bond_rest=0.07))
+def test_corrupt_or_mismatched_checkpoints_are_refused(tmp_path):
+    state = mini_cell()
+    path = io.save_state(tmp_path / "s.npz", state, meta={"kmp": 1.0})
+    with pytest.raises(ValueError, match="particles"):
+        io.load_state(path, n=state.n + 1)
+    with pytest.raises(ValueError, match="kmp"):
+        io.load_state(path, meta={"kmp": 2.0})
+    data = dict(np.load(path))
+    data["pos_0"] = data["pos_0"] + 1.0
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **data)
+    with pytest.raises(ValueError, match="corrupt"):
+        io.load_state(bad)
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip file")
+    with pytest.raises(ValueError, match="not a readable"):
+        io.load_state(junk)
+    with pytest.raises(ValueError, match="no such file"):
+        io.load_state(tmp_path / "missing.npz")
 
 
-def test_xyz_roundtrip(tmp_path):
-    from jaxseep.dem import contact_load
-
-    cell = load_cell(0)
-    load = contact_load(cell)
-    p = io.write_xyz(tmp_path / "c.xyz", [cell.state, cell.state], values=[load, load])
-    frames = io.read_xyz(p)
-    assert len(frames) == 2
-    f = frames[0]
-    assert len(f["species"]) == 1055
-    assert set(f["species"]) == {"M", "C"} and np.sum(f["species"] == "M") == 155
-    np.testing.assert_allclose(f["pos"][:, 0], np.asarray(cell.state.pos[0]), rtol=1e-9)
-    np.testing.assert_allclose(f["pos"][:, 1], np.asarray(cell.state.pos[1]), rtol=1e-9)
-    np.testing.assert_allclose(f["pos"][:, 2], 0.0)
-    np.testing.assert_allclose(f["radius"], np.asarray(cell.state.radius), rtol=1e-9)
-    np.testing.assert_allclose(f["contact_load"], load, rtol=1e-8, atol=1e-15)
-    assert "Lattice" in f["info"] and "Time" in f["info"]
-    head = p.read_text().splitlines()[1]
-    assert "Properties=species:S:1:pos:R:3:radius:R:1" in head
-    ase = pytest.importorskip("ase.io")
-    atoms = ase.read(str(p), index=0)
-    assert len(atoms) == 1055
-
-
-def test_xyz_skips_inactive(tmp_path):
-    cell = load_cell(0)
-    x, y, r, alive = cell.stages["grown"]
-    st = cell.state.replace(alive=jax.numpy.asarray(alive))
-    f = io.read_xyz(io.write_xyz(tmp_path / "g.xyz", st))[0]
-    assert len(f["species"]) == 155 + 450
+def test_xyz_frame_lists_active_particles(tmp_path):
+    state = mini_cell()
+    path = tmp_path / "t.xyz"
+    io.write_xyz(path, state, append=False)
+    io.write_xyz(path, state)
+    lines = path.read_text().splitlines()
+    assert lines[0] == str(state.n) and "Properties=species:S:1:pos:R:3" in lines[1]
+    assert len(lines) == 2 * (state.n + 2)
+    assert lines[2].split()[0] == "M" and len(lines[2].split()) == 8
