@@ -92,7 +92,8 @@ from jaxseep.dem._state import CYTOPLASM, MEMBRANE, make_state
 
 __all__ = ["CellConfig", "Cell", "initialise_cell", "load_cell", "cell_params", "compress",
            "compress_ensemble", "Compression", "cell_scene", "contact_load", "PAPER_TABLE",
-           "DEFAULT_SEEDS", "cache_dir", "eps_star_summary", "stability_dt"]
+           "DEFAULT_SEEDS", "cache_dir", "eps_star_summary", "stability_dt",
+           "CompressionStart", "compression_start", "compress_scan"]
 
 #: The paper's table (SPEC §2): kmp/kmm -> ε*.
 PAPER_TABLE = {0.0445: 0.22, 0.0593: 0.46, 0.0667: 0.49, 0.0711: 0.54, 0.0741: 0.57,
@@ -884,6 +885,95 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
     status = "held" if bool(np.asarray(done)) else "incomplete"
     return finish(status, None, None, None, None, None, eps_rec, f_rec, t_rec, state, params,
                   scene, nbrs, steps)
+
+
+@dataclasses.dataclass(frozen=True)
+class CompressionStart:
+    """The start of a compression (:func:`compression_start`): ``scene`` (static), ``params``
+    (traced; the plate moving at ``plate_speed``), ``state`` (relaxed at this kmp, time 0),
+    ``nbrs``, ``n_intervals`` (intervals of ``check_every`` steps to reach ``eps_max``),
+    ``check_every``, ``n_membrane``, ``diameter`` [µm] and ``seeped_before`` (the cell leaked
+    before the plate moved: then there is nothing to compress)."""
+
+    scene: object
+    params: object
+    state: object
+    nbrs: object
+    n_intervals: int
+    check_every: int
+    n_membrane: int
+    diameter: float
+    seeped_before: bool
+
+
+def compression_start(cell: "Cell", kmp_ratio: Optional[float] = None, *,
+                      law: Optional[str] = None, plate_speed: float = 0.025,
+                      dt: Optional[float] = None, eps_max: float = 0.7, relax_time: float = 30.0,
+                      check_every: int = 25, chunk_intervals: int = 80) -> CompressionStart:
+    """Everything :func:`compress` does before the plate moves (the relaxation at this kmp), for
+    callers that run the compression scan themselves (:func:`compress_scan`: gradients through
+    the compression, custom ensembles). Same arguments and defaults as :func:`compress`."""
+    config, scene, params, state = _prepare(cell, kmp_ratio, law, plate_speed, dt, relax_time,
+                                            check_every, None)
+    nm = config.n_membrane
+    seeped_before = bool(cell.leaked)
+    nbrs = None
+    if not seeped_before:
+        state0, nbrs = initialize(scene, params, state)
+        n_relax = max(1, int(math.ceil(relax_time / float(params.dt) / check_every)))
+        scene, state, nbrs, done, count, rec = _run_chunks(
+            scene, nm, params, state0, nbrs, jnp.asarray(n_relax, jnp.int32),
+            chunk_intervals, check_every, False, None, "relaxation", n_relax)
+        seeped_before = bool(np.concatenate([r[2] for r in rec]).any())
+        state = state.replace(time=jnp.zeros_like(state.time))
+        nbrs = build_neighbors(scene.neighbors, state)
+    params = params.replace(plate_speed=float(plate_speed))
+    D = float(cell.diameter)
+    n_int = int(math.ceil(eps_max * D / (plate_speed * float(params.dt) * check_every)))
+    return CompressionStart(scene=scene, params=params, state=state, nbrs=nbrs,
+                            n_intervals=n_int, check_every=check_every, n_membrane=nm,
+                            diameter=D, seeped_before=seeped_before)
+
+
+def compress_scan(scene, params, state, nbrs, n_intervals: int, check_every: int,
+                  n_membrane: int, *, stop_at_seepage: bool = True):
+    """The pure compression scan: ``n_intervals`` intervals of ``check_every`` engine steps,
+    each followed by the exact seepage test and the plate force. Jittable (``scene``,
+    ``n_intervals``, ``check_every``, ``n_membrane`` static), vmappable, differentiable with
+    respect to ``params`` and ``state`` (forward mode through the scan; the seepage test's
+    outputs are piecewise constant). With ``stop_at_seepage`` the state freezes at the first
+    seepage, as in :func:`compress`. The neighbour list is not reallocated here: check
+    ``flags & FLAG_OVERFLOW``.
+
+    Returns ``(state, nbrs, flags, record)`` with ``record`` a dict of per-interval arrays:
+    ``time`` [s], ``plate_force`` [nN], ``seeped`` (the first seepage), ``particle``, ``gap``,
+    ``distance`` [µm] (the margin to the membrane polygon while sealed), ``active``.
+    """
+    limit = jnp.asarray(n_intervals if stop_at_seepage else 2 ** 30, jnp.int32)
+    done = jnp.zeros((), bool)
+    if stop_at_seepage:
+        out = _compress_chunk(scene, n_membrane, n_intervals, check_every, params, state, nbrs,
+                              done, jnp.zeros((), jnp.int32), limit)
+        state, nbrs, done, flags, count, rec = out
+    else:
+        def interval(carry, _):
+            st, nb, fl = carry
+
+            def inner(c, _):
+                s, b, f = c
+                s, b, f2 = step(scene, params, s, b)
+                return (s, b, f | f2), None
+
+            (st, nb, fl), _ = jax.lax.scan(inner, (st, nb, fl), None, length=check_every)
+            t = seepage_test(st, n_membrane)
+            pf = -jnp.sum(plate_force(scene, params, st))
+            return (st, nb, fl), (st.time, pf, t.seeped, t.particle, t.gap, t.distance,
+                                  jnp.ones((), bool))
+
+        (state, nbrs, flags), rec = jax.lax.scan(interval, (state, nbrs, jnp.zeros((), jnp.int32)),
+                                                 None, length=n_intervals)
+    names = ("time", "plate_force", "seeped", "particle", "gap", "distance", "active")
+    return state, nbrs, flags, dict(zip(names, rec))
 
 
 def compress_ensemble(cells: Sequence["Cell"], kmp_ratio: Optional[float] = None, *,

@@ -197,7 +197,7 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
     files["force_csv"] = str(curve)
     if xyz:
         files["xyz"] = str(out / "cell_final.xyz")
-        io.write_xyz(files["xyz"], [c.state for c in cells[:1]] + [first.state],
+        io.write_xyz_frames(files["xyz"], [c.state for c in cells[:1]] + [first.state],
                      values=[contact_load(cells[0]), contact_load(first.state, first.params)])
     return files
 

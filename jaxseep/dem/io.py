@@ -5,6 +5,18 @@ fields as ``pos_0``, ``pos_1``, ...), a format tag, the dimension and particle c
 user metadata (JSON) and a SHA-256 digest of all arrays. :func:`load_state` refuses a file that
 is not a jaxseep checkpoint, is truncated or corrupt (digest mismatch), or does not match the
 expected particle count, dimension or metadata, with a ``ValueError`` saying which.
+
+Cells and compression checkpoints (the cell experiment, :mod:`jaxseep.dem._cell`) use a general
+verified container, :func:`save_npz` / :func:`load_npz`: an ``.npz`` whose ``__header__`` entry
+is a JSON document with the file ``kind`` (``"cell"`` or ``"checkpoint"``), the format version,
+the metadata that must match for the file to be used (for a cell: the recipe's digest and the
+seed; for a checkpoint: the run's settings), the arrays' shapes and dtypes and the SHA-256 of
+their bytes. Loading raises :class:`CheckpointError` (a ``ValueError``) naming what is wrong:
+unreadable or truncated archive, missing header, wrong kind or version, corrupted data (hash),
+or a mismatch between the file and the run that wants it (which keys, with both values). Arrays
+are stored exactly, so a compression resumed from its checkpoint continues bit for bit.
+:func:`write_xyz_frames` writes several frames with a per-particle value (e.g. the contact load)
+and :func:`read_xyz` reads extended XYZ back.
 """
 
 from __future__ import annotations
@@ -14,14 +26,19 @@ import hashlib
 import json
 import os
 import zipfile
+from pathlib import Path
 from typing import Optional
+
+import jax
 
 import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.dem._state import MEMBRANE, State
 
-__all__ = ["save_state", "load_state", "write_xyz"]
+__all__ = ["save_state", "load_state", "write_xyz", "CheckpointError", "save_npz", "load_npz",
+           "save_cell", "load_cell", "save_checkpoint", "load_checkpoint", "write_xyz_frames",
+           "read_xyz", "FORMAT_VERSION"]
 
 _FORMAT = "jaxseep.dem.state/1"
 _PER_AXIS = ("pos", "vel", "force", "mobile", "load_dir")
@@ -124,3 +141,300 @@ def write_xyz(path, state: State, *, append: bool = True, comment: str = "") -> 
                      f"{radius[i]:.10g} {vel[0][i]:.10g} {vel[1][i]:.10g} {vel[2][i]:.10g}")
     with open(path, "a" if append else "w") as fh:
         fh.write("\n".join(lines) + "\n")
+
+
+# --- verified npz container, cells and compression checkpoints (the cell experiment) ------
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint or cell file that cannot be used (corrupt, truncated or mismatched)."""
+
+
+def _digest_npz(arrays: dict) -> str:
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(name.encode())
+        h.update(str(a.dtype).encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save_npz(path, kind: str, meta: dict, arrays: dict) -> Path:
+    """Write ``arrays`` (name -> numpy array) and a verified header to ``path`` (atomically:
+    a temporary file renamed into place, so an interrupted write never leaves a half file)."""
+    path = Path(path)
+    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    header = {"kind": kind, "format": FORMAT_VERSION, "meta": meta,
+              "arrays": {k: [str(v.dtype), list(v.shape)] for k, v in arrays.items()},
+              "sha256": _digest_npz(arrays)}
+    blob = np.frombuffer(json.dumps(header, sort_keys=True).encode(), np.uint8)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, __header__=blob, **arrays)
+    tmp.replace(path)
+    return path
+
+
+def load_npz(path, kind: str, expect: Optional[dict] = None):
+    """Read a file written by :func:`save_npz`, checking it; returns ``(meta, arrays)``.
+
+    ``expect``: metadata keys that must equal the file's (a mismatch names the keys and both
+    values). Raises :class:`CheckpointError` for any problem, ``FileNotFoundError`` if absent.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "__header__" not in z.files:
+                raise CheckpointError(f"{path}: not a jaxseep {kind} file (no header)")
+            header = json.loads(bytes(z["__header__"]).decode())
+            arrays = {k: z[k] for k in z.files if k != "__header__"}
+    except CheckpointError:
+        raise
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError,
+            json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise CheckpointError(f"{path}: corrupt or truncated {kind} file ({err})") from None
+    if header.get("kind") != kind:
+        raise CheckpointError(f"{path}: is a {header.get('kind')!r} file, expected {kind!r}")
+    if header.get("format") != FORMAT_VERSION:
+        raise CheckpointError(f"{path}: format version {header.get('format')} is not supported "
+                              f"(this jaxseep reads version {FORMAT_VERSION}); regenerate it")
+    listed = header.get("arrays", {})
+    if set(listed) != set(arrays):
+        raise CheckpointError(f"{path}: corrupt {kind} file (arrays {sorted(arrays)} do not "
+                              f"match the header's {sorted(listed)})")
+    if _digest_npz(arrays) != header.get("sha256"):
+        raise CheckpointError(f"{path}: corrupt {kind} file (the array data do not match the "
+                              "header's SHA-256)")
+    meta = header.get("meta", {})
+    if expect:
+        bad = [k for k in expect if _norm(meta.get(k)) != _norm(expect[k])]
+        if bad:
+            diffs = ", ".join(f"{k}: file has {meta.get(k)!r}, run has {expect[k]!r}"
+                              for k in bad)
+            raise CheckpointError(f"{path}: {kind} file does not match this run ({diffs})")
+    return meta, arrays
+
+
+def _norm(v):
+    return json.loads(json.dumps(v))
+
+
+def _flatten(prefix: str, tree) -> dict:
+    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {prefix + jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
+
+
+def _unflatten(prefix: str, arrays: dict, like, path):
+    leaves, treedef = jax.tree_util.tree_flatten_with_path(like)
+    out = []
+    for p, leaf in leaves:
+        key = prefix + jax.tree_util.keystr(p)
+        if key not in arrays:
+            raise CheckpointError(f"{path}: missing array {key!r}")
+        a = arrays[key]
+        ref = np.asarray(leaf)
+        if a.shape != ref.shape or a.dtype != ref.dtype:
+            raise CheckpointError(f"{path}: array {key!r} has shape {a.shape} {a.dtype}, this "
+                                  f"run needs {ref.shape} {ref.dtype}")
+        out.append(jax.numpy.asarray(a))
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+# --- cells -------------------------------------------------------------------------------------
+
+
+def save_cell(path, cell) -> Path:
+    """Write an initialised :class:`~jaxseep.dem.Cell` (state, stages, measurements)."""
+    meta = {"config": cell.config.digest(), "seed": cell.seed,
+            "config_fields": cell.config.as_dict(),
+            "summary": {k: cell.summary()[k] for k in ("diameter", "width", "membrane_tension",
+                                                       "min_bond_force", "cytoplasm_pressure",
+                                                       "mean_cc_overlap", "leaked")},
+            "steps": cell.steps, "wall_time_s": cell.wall_time_s,
+            "stages": list(cell.stages)}
+    arrays = _flatten("state", cell.state)
+    for k, name in enumerate(cell.stages):
+        x, y, r, alive = cell.stages[name]
+        arrays[f"stage{k}_xyr"] = np.stack([x, y, r]).astype(np.float32)
+        arrays[f"stage{k}_alive"] = np.asarray(alive, bool)
+    return save_npz(path, "cell", meta, arrays)
+
+
+def load_cell(path, *, config=None, seed: Optional[int] = None):
+    """Read a cell written by :func:`save_cell`; ``config`` and ``seed``, if given, must match
+    the file's (else :class:`CheckpointError`)."""
+    from jaxseep.dem._cell import Cell, CellConfig, _initial_state
+
+    expect = {}
+    if config is not None:
+        expect["config"] = config.digest()
+    if seed is not None:
+        expect["seed"] = int(seed)
+    meta, arrays = load_npz(path, "cell", expect)
+    cfg = CellConfig(**meta["config_fields"])
+    if cfg.digest() != meta["config"]:
+        raise CheckpointError(f"{path}: the stored recipe does not match its digest")
+    like, _ = _initial_state_like(cfg)
+    state = _unflatten("state", arrays, like, path)
+    stages = {}
+    for k, name in enumerate(meta["stages"]):
+        xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
+        stages[name] = (xyr[0], xyr[1], xyr[2], arrays[f"stage{k}_alive"])
+    return Cell(config=cfg, seed=int(meta["seed"]), state=state, stages=stages,
+                steps=int(meta.get("steps", 0)), wall_time_s=0.0, **meta["summary"])
+
+
+def _initial_state_like(cfg):
+    """A state of the right structure, shapes and dtypes for ``cfg`` (no random placement)."""
+    import jax.numpy as jnp
+
+    from jaxseep.dem._state import CYTOPLASM, MEMBRANE, make_state
+
+    nm, n = cfg.n_membrane, cfg.n
+    zeros = np.zeros(n)
+    ptype = np.concatenate([np.full(nm, MEMBRANE), np.full(n - nm, CYTOPLASM)])
+    ring = np.arange(nm)
+    partners = np.stack([(ring - 1) % nm, (ring + 1) % nm], axis=1)
+    st = make_state((jnp.asarray(zeros), jnp.asarray(zeros)), np.ones(n), ptype,
+                    bond_partner=partners, bond_rest=np.ones((nm, 2)),
+                    mobile=(np.ones(n), np.ones(n)))
+    return st, None
+
+
+# --- checkpoints -------------------------------------------------------------------------------
+
+
+def save_checkpoint(path, *, meta, scene, state, nbrs, params, done, count, records,
+                    relax_steps) -> Path:
+    """Save a compression in progress (after a compiled chunk): everything needed to continue
+    it exactly."""
+    spec = dataclasses.asdict(scene.neighbors)
+    arrays = {}
+    arrays.update(_flatten("state", state))
+    arrays.update(_flatten("nbrs", nbrs))
+    arrays.update(_flatten("params", params))
+    arrays["done"] = np.asarray(done)
+    arrays["count"] = np.asarray(count)
+    cat = [np.concatenate([r[k] for r in records]) for k in range(7)]
+    for k, a in enumerate(cat):
+        arrays[f"rec{k}"] = a
+    header = dict(meta, neighbors=spec, relax_steps=int(relax_steps))
+    return save_npz(path, "checkpoint", header, arrays)
+
+
+def load_checkpoint(path, *, meta, like_state, scene):
+    """Read a checkpoint of the run described by ``meta`` (every key must match). Returns
+    ``(scene, state, nbrs, params, (done, count, records), relax_steps)``."""
+    from jaxseep.dem._neighbors import NeighborSpec
+    from jaxseep.dem._neighbors import build as build_neighbors
+    from jaxseep.dem._scene import Params
+
+    fmeta, arrays = load_npz(path, "checkpoint", meta)
+    spec_d = dict(fmeta["neighbors"])
+    spec_d["origin"] = tuple(spec_d["origin"])
+    spec_d["shape"] = tuple(spec_d["shape"])
+    spec = NeighborSpec(**spec_d)
+    scene = scene.replace(neighbors=spec)
+    state = _unflatten("state", arrays, like_state, path)
+    nbrs = _unflatten("nbrs", arrays, build_neighbors(spec, state), path)
+    like_params = jax.tree.map(lambda x: np.asarray(x, np.asarray(like_state.radius).dtype),
+                               Params())
+    params = _unflatten("params", arrays, like_params, path)
+    records = [tuple(arrays[f"rec{k}"] for k in range(7))]
+    start = (jax.numpy.asarray(arrays["done"]), jax.numpy.asarray(arrays["count"]), records)
+    return scene, state, nbrs, params, start, int(fmeta["relax_steps"])
+
+
+# --- extended XYZ ------------------------------------------------------------------------------
+
+
+def write_xyz_frames(path, frames, *, values=None,
+                     value_name: str = "contact_load") -> Path:
+    """Write states (one or a sequence) as extended XYZ frames, replacing ``path``.
+
+    Per particle: ``species`` (M/C), ``pos`` (z = 0 in 2D), ``radius``, ``type`` (0/1),
+    ``index`` (in the state) and, if ``values`` (one array per frame, or one for all) is given,
+    ``value_name``. Inactive particles are left out. Units: µm, s, nN.
+    """
+    frames = frames if isinstance(frames, (list, tuple)) else [frames]
+    path = Path(path)
+    lines = []
+    for f, st in enumerate(frames):
+        pos = [np.asarray(p) for p in st.pos]
+        while len(pos) < 3:
+            pos.append(np.zeros_like(pos[0]))
+        r = np.asarray(st.radius)
+        t = np.asarray(st.ptype)
+        idx = np.flatnonzero(np.asarray(st.alive))
+        props = "species:S:1:pos:R:3:radius:R:1:type:I:1:index:I:1"
+        v = None
+        if values is not None:
+            v = np.asarray(values[f] if isinstance(values, (list, tuple)) else values)
+            props += f":{value_name}:R:1"
+        xs = np.concatenate([pos[0][idx], pos[1][idx]])
+        lo, hi = float(np.min(xs)) - 2.0, float(np.max(xs)) + 2.0
+        L = hi - lo
+        lines.append(str(len(idx)))
+        lines.append(f'Lattice="{L:.6g} 0 0 0 {L:.6g} 0 0 0 1" Origin="{lo:.6g} {lo:.6g} -0.5" '
+                     f'Properties={props} Time={float(np.asarray(st.time)):.10g} pbc="F F F"')
+        for i in idx:
+            sp = "M" if t[i] == 0 else "C"
+            row = (f"{sp} {pos[0][i]:.10g} {pos[1][i]:.10g} {pos[2][i]:.10g} {r[i]:.10g} "
+                   f"{int(t[i])} {int(i)}")
+            if v is not None:
+                row += f" {v[i]:.10g}"
+            lines.append(row)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_xyz(path) -> list:
+    """Read an extended XYZ file (as written by :func:`write_xyz` or :func:`write_xyz_frames`, or any file with a
+    ``Properties=`` comment line): a list of frames, each a dict of property name -> array
+    plus ``"info"`` (the other ``key=value`` pairs of the comment line)."""
+    import shlex
+
+    text = Path(path).read_text().splitlines()
+    frames = []
+    k = 0
+    while k < len(text):
+        if not text[k].strip():
+            k += 1
+            continue
+        try:
+            n = int(text[k].strip())
+        except ValueError:
+            raise ValueError(f"{path}: line {k + 1}: expected a particle count") from None
+        info = {}
+        for tok in shlex.split(text[k + 1]):
+            if "=" in tok:
+                key, val = tok.split("=", 1)
+                info[key] = val
+        if "Properties" not in info:
+            raise ValueError(f"{path}: line {k + 2}: no Properties= in the comment line")
+        spec = info.pop("Properties").split(":")
+        cols = []
+        for j in range(0, len(spec), 3):
+            cols.append((spec[j], spec[j + 1], int(spec[j + 2])))
+        rows = [text[k + 2 + i].split() for i in range(n)]
+        frame = {"info": info}
+        c = 0
+        for name, typ, width in cols:
+            vals = [row[c:c + width] for row in rows]
+            if typ == "R":
+                arr = np.array(vals, float)
+            elif typ == "I":
+                arr = np.array(vals, int)
+            else:
+                arr = np.array(vals, str)
+            frame[name] = arr[:, 0] if width == 1 else arr
+            c += width
+        frames.append(frame)
+        k += 2 + n
+    return frames
