@@ -56,3 +56,6 @@ __all__ += [
     "compress_ensemble", "cell_params", "cell_scene", "contact_load", "stability_dt",
     "eps_star_summary", "PAPER_TABLE", "DEFAULT_SEEDS", "io",
 ]
+from jaxseep.dem._cell import CompressionStart, compress_scan, compression_start  # noqa: E402
+
+__all__ += ["CompressionStart", "compression_start", "compress_scan"]
