@@ -51,54 +51,76 @@ class RunResult:
 
 
 def _tree_where(cond, on_true, on_false):
-    return jax.tree.map(lambda a, b: jnp.where(cond, a, b), on_true, on_false)
+    """Leafwise select; ``cond`` (scalar or per batch member) broadcasts over trailing axes."""
+
+    def pick(a, b):
+        c = jnp.reshape(cond, jnp.shape(cond) + (1,) * (jnp.ndim(a) - jnp.ndim(cond)))
+        return jnp.where(c, a, b)
+
+    return jax.tree.map(pick, on_true, on_false)
 
 
-def _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint):
-    """``n_steps`` steps; members that are done (or flagged) are frozen when ``until`` is set."""
+def _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint, batched=False):
+    """``n_steps`` steps; members that are done (or flagged) are frozen when ``until`` is set.
+    ``batched``: every leaf has a leading ensemble axis (see :func:`step_batched`)."""
+    advance = _integrate.step_batched if batched else _integrate.step
+    question = (jax.vmap(until) if batched else until) if until is not None else None
 
     def body(carry, _):
         state, nbrs, done, flags = carry
-        new_state, new_nbrs, f = _integrate.step(scene, params, state, nbrs)
-        if until is None:
+        new_state, new_nbrs, f = advance(scene, params, state, nbrs)
+        if question is None:
             return (new_state, new_nbrs, done, flags | f), None
         frozen = done | (flags != 0)
         state = _tree_where(frozen, state, new_state)
-        nbrs = _tree_where(frozen, nbrs, new_nbrs)
+        if batched:  # tables are rebuilt for all members together: keep the new ones
+            nbrs = new_nbrs
+        else:
+            nbrs = _tree_where(frozen, nbrs, new_nbrs)
         flags = flags | jnp.where(frozen, 0, f)
-        done = done | (~frozen & jnp.asarray(until(new_state, params), bool))
+        done = done | (~frozen & jnp.asarray(question(new_state, params), bool))
         return (state, nbrs, done, flags), None
 
     if checkpoint:
         body = jax.checkpoint(body)
-    carry = (state, nbrs, jnp.asarray(done, bool), jnp.zeros((), jnp.int32))
+    done = jnp.asarray(done, bool)
+    carry = (state, nbrs, done, jnp.zeros(done.shape, jnp.int32))
     (state, nbrs, done, flags), _ = jax.lax.scan(body, carry, None, length=n_steps)
     return state, nbrs, done, flags
 
 
 def simulate(scene, params, state, n_steps: int, *, nbrs=None, until: Optional[Callable] = None,
-             checkpoint: bool = False):
+             checkpoint: bool = False, batched: bool = False):
     """Pure core: initialise forces, then ``n_steps`` steps in one ``lax.scan``.
 
     Returns ``(state, nbrs, done, flags)``. Jittable (``scene``, ``n_steps``, ``until`` and
     ``checkpoint`` static), vmappable over ``params`` and ``state``, differentiable: forward mode
     through the scan costs memory flat in ``n_steps``; for reverse mode pass
     ``checkpoint=True``. Neighbour-list capacity is not reallocated here: check
-    ``flags & FLAG_OVERFLOW`` (or use :func:`run`).
+    ``flags & FLAG_OVERFLOW`` (or use :func:`run`). ``batched``: leading ensemble axis on every
+    leaf (preferred over an outer ``vmap`` for neighbour-list scenes: see :func:`step_batched`).
     """
-    state, nbrs = _integrate.initialize(scene, params, state, nbrs)
-    done = jnp.asarray(until(state, params), bool) if until is not None else jnp.zeros((), bool)
-    return _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint)
+    if batched:
+        if nbrs is None:
+            state, nbrs = jax.vmap(lambda p, s: _integrate.initialize(scene, p, s))(params, state)
+        else:
+            state, nbrs = jax.vmap(lambda p, s, nb: _integrate.initialize(scene, p, s, nb))(
+                params, state, nbrs)
+        done = (jax.vmap(until)(state, params) if until is not None
+                else jnp.zeros(jnp.shape(params.dt), bool))
+    else:
+        state, nbrs = _integrate.initialize(scene, params, state, nbrs)
+        done = (jnp.asarray(until(state, params), bool) if until is not None
+                else jnp.zeros((), bool))
+    return _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint, batched)
 
 
 @functools.lru_cache(maxsize=64)
 def _compiled_chunk(scene, n_steps, until, batched):
     def chunk(params, state, nbrs, done):
-        return _scan(scene, params, state, nbrs, done, n_steps, until, False)
+        return _scan(scene, params, state, nbrs, done, n_steps, until, False, batched)
 
-    if batched:
-        chunk = jax.vmap(chunk)
-    return jax.jit(chunk, donate_argnums=())
+    return jax.jit(chunk)
 
 
 @functools.lru_cache(maxsize=64)
@@ -148,9 +170,8 @@ def run(scene, params, state, n_steps: int, *, until: Optional[Callable] = None,
     - ``progress(steps_done, n_steps)`` is called after each chunk.
     - ``check_dt``: refuse a time step above :func:`critical_dt` (ValueError naming the limit).
     - ``batched``: every leaf of ``params`` and ``state`` has a leading ensemble axis (see
-      :func:`stack_trees`, :func:`broadcast_tree`); the chunk is vmapped over it. (Under vmap
-      the neighbour-list rebuild test is evaluated for all members, so batched runs of large
-      scenes rebuild more often than single runs.)
+      :func:`stack_trees`, :func:`broadcast_tree`); the members advance together (vmapped),
+      their neighbour lists are rebuilt together by one un-batched ``cond`` when any needs it.
 
     Raises :class:`SimulationError` (a ``ValueError``) on instability (non-finite values, a
     particle moving more than its radius in a step) with the step and time where it happened.

@@ -23,7 +23,8 @@ import jax.numpy as jnp
 from jaxseep.dem import _neighbors
 from jaxseep.dem._forces import _kind_stiffness, _pairs, masses, total_force
 
-__all__ = ["FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "step", "initialize",
+__all__ = ["FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "step", "step_batched",
+           "initialize",
            "critical_dt", "check_time_step", "describe_flags"]
 
 FLAG_NONFINITE = 1  #: a position or force became NaN or infinite
@@ -66,23 +67,27 @@ def _grow(scene, params, state):
     return jnp.where(state.alive, jnp.minimum(grown, state.radius_target), state.radius)
 
 
-def step(scene, params, state, nbrs):
-    """One time step. Returns ``(state, nbrs, flags)`` (flags: int32 bits, 0 when healthy)."""
+def _advance(scene, params, state):
+    """First half of a step: positions (and radii, time) at ``t + dt``; the velocity used for
+    the move (Verlet: half-step velocity; overdamped: ``F/drag`` at ``t``)."""
     dt = params.dt
-    alive = state.alive.astype(state.radius.dtype)
     if scene.integrator == "verlet":
-        inv_m = alive / masses(scene, params, state)
+        inv_m = state.alive.astype(state.radius.dtype) / masses(scene, params, state)
         vel = tuple(v + (0.5 * dt) * f * m * inv_m
                     for v, f, m in zip(state.vel, state.force, state.mobile))
     else:
         vel = state.vel  # = force / drag at the current positions
     pos = tuple(p + dt * v for p, v in zip(state.pos, vel))
-    radius = _grow(scene, params, state)
-    moved = state.replace(pos=pos, radius=radius, time=state.time + dt)
-    nbrs = _neighbors.update(scene.neighbors, nbrs, moved)
+    moved = state.replace(pos=pos, radius=_grow(scene, params, state), time=state.time + dt)
+    return moved, vel
+
+
+def _complete(scene, params, state, moved, vel, nbrs):
+    """Second half: forces at the new positions, final velocities, health flags."""
+    dt = params.dt
     force = total_force(scene, params, moved, nbrs, vel=vel)
     if scene.integrator == "verlet":
-        inv_m = alive / masses(scene, params, moved)
+        inv_m = moved.alive.astype(moved.radius.dtype) / masses(scene, params, moved)
         new_vel = tuple(v + (0.5 * dt) * f * m * inv_m
                         for v, f, m in zip(vel, force, state.mobile))
     else:
@@ -90,9 +95,29 @@ def step(scene, params, state, nbrs):
     new = moved.replace(force=force, vel=new_vel, step=state.step + 1)
     step_len2 = sum((dt * v) ** 2 for v in vel)
     runaway = jnp.any(step_len2 > state.radius * state.radius)
-    finite = jnp.all(jnp.isfinite(sum(pos))) & jnp.all(jnp.isfinite(sum(force)))
+    finite = jnp.all(jnp.isfinite(sum(moved.pos))) & jnp.all(jnp.isfinite(sum(force)))
     flags = (jnp.where(finite, 0, FLAG_NONFINITE) | jnp.where(runaway, FLAG_RUNAWAY, 0)
              | jnp.where(nbrs.overflow, FLAG_OVERFLOW, 0)).astype(jnp.int32)
+    return new, flags
+
+
+def step(scene, params, state, nbrs):
+    """One time step. Returns ``(state, nbrs, flags)`` (flags: int32 bits, 0 when healthy)."""
+    moved, vel = _advance(scene, params, state)
+    nbrs = _neighbors.update(scene.neighbors, nbrs, moved)
+    new, flags = _complete(scene, params, state, moved, vel, nbrs)
+    return new, nbrs, flags
+
+
+def step_batched(scene, params, state, nbrs):
+    """:func:`step` for an ensemble (leading batch axis on every leaf of ``params``, ``state``
+    and ``nbrs``): the members advance under ``vmap``, and the neighbour lists are rebuilt by
+    one un-batched ``cond`` when any member needs it (a vmapped ``cond`` would build every
+    step). Returns per-member flags."""
+    moved, vel = jax.vmap(lambda p, s: _advance(scene, p, s))(params, state)
+    nbrs = _neighbors.update_batched(scene.neighbors, nbrs, moved)
+    new, flags = jax.vmap(lambda p, s, m, v, nb: _complete(scene, p, s, m, v, nb))(
+        params, state, moved, vel, nbrs)
     return new, nbrs, flags
 
 

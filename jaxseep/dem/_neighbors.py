@@ -259,22 +259,40 @@ def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
     return build(spec, state)
 
 
-def update(spec: Optional[NeighborSpec], nbrs: NeighborList, state) -> NeighborList:
-    """Rebuild ``nbrs`` if particles of ``state`` moved or grew by more than the skin allows
-    since the last build (jittable)."""
-    if spec is None:
-        return nbrs
+def is_stale(spec: NeighborSpec, nbrs: NeighborList, state):
+    """Whether a contact could have appeared unseen: ``2 max|dx| + 2 max dr > skin``."""
     pos, radius, alive = state.pos, state.radius, state.alive
     disp2 = sum((p - r) ** 2 for p, r in zip(pos, nbrs.ref_pos))
     moved = jnp.sqrt(jnp.max(jnp.where(alive, disp2, 0.0)))
     grown = jnp.max(jnp.where(alive, radius - nbrs.ref_radius, 0.0))
-    stale = 2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin
+    return 2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin
 
-    def rebuild(_):
-        new = build(spec, state)
-        return dataclasses.replace(
-            new, max_count=jnp.maximum(new.max_count, nbrs.max_count),
-            max_cell=jnp.maximum(new.max_cell, nbrs.max_cell),
-            overflow=new.overflow | nbrs.overflow, builds=nbrs.builds + 1)
 
-    return jax.lax.cond(stale, rebuild, lambda _: nbrs, None)
+def rebuild(spec: NeighborSpec, nbrs: NeighborList, state) -> NeighborList:
+    """A fresh build, carrying the sticky counters of ``nbrs``."""
+    new = build(spec, state)
+    return dataclasses.replace(
+        new, max_count=jnp.maximum(new.max_count, nbrs.max_count),
+        max_cell=jnp.maximum(new.max_cell, nbrs.max_cell),
+        overflow=new.overflow | nbrs.overflow, builds=nbrs.builds + 1)
+
+
+def update(spec: Optional[NeighborSpec], nbrs: NeighborList, state) -> NeighborList:
+    """Rebuild ``nbrs`` if particles of ``state`` moved or grew by more than the skin allows
+    since the last build (jittable). Under ``vmap`` the ``cond`` becomes a select that builds
+    every step: batched runs use :func:`update_batched` instead."""
+    if spec is None:
+        return nbrs
+    return jax.lax.cond(is_stale(spec, nbrs, state), lambda: rebuild(spec, nbrs, state),
+                        lambda: nbrs)
+
+
+def update_batched(spec: Optional[NeighborSpec], nbrs: NeighborList, state) -> NeighborList:
+    """:func:`update` for an ensemble (leading batch axis on every leaf): one un-batched
+    ``cond`` rebuilds every member's table when any member's is stale."""
+    if spec is None:
+        return nbrs
+    stale = jax.vmap(lambda nb, s: is_stale(spec, nb, s))(nbrs, state)
+    return jax.lax.cond(jnp.any(stale),
+                        lambda: jax.vmap(lambda nb, s: rebuild(spec, nb, s))(nbrs, state),
+                        lambda: nbrs)

@@ -94,3 +94,24 @@ def test_jvp_through_a_neighbour_list_run_is_finite():
 
     value, tangent = jax.jvp(energy, (jnp.asarray(20.0),), (jnp.asarray(1.0),))
     assert np.isfinite(float(value)) and np.isfinite(float(tangent)) and float(tangent) != 0.0
+
+
+def test_batched_neighbour_list_run_matches_single_runs_and_rebuilds_together():
+    from conftest import cell_params, mini_cell
+
+    states = [mini_cell(seed=s) for s in (0, 1)]
+    spec = dem.NeighborSpec.for_state(states[0])
+    scene = dem.make_scene(states[0], neighbors=spec, law="linear", integrator="verlet",
+                           bonds=True, dashpot=True)
+    params = cell_params(dashpot=0.1)
+    params = params.replace(dt=0.3 * float(dem.critical_dt(scene, params, states[0])))
+    kmps = (10.0, 20.0)
+    batch = dem.stack_trees([params.replace(kmp=k) for k in kmps])
+    res = dem.run(scene, batch, dem.stack_trees(states), 150, chunk_steps=150, batched=True)
+    assert res.state.pos[0].shape == (2, states[0].n)
+    for b in range(2):
+        one = dem.run(scene, params.replace(kmp=kmps[b]), states[b], 150, chunk_steps=150)
+        for x, y in zip(res.state.pos, one.state.pos):
+            np.testing.assert_allclose(np.asarray(x[b]), np.asarray(y), rtol=0, atol=1e-11)
+    builds = np.asarray(res.nbrs.builds)
+    assert builds[0] == builds[1] and builds[0] > 1  # rebuilt together, inside the scan
