@@ -6,7 +6,6 @@ points at ``sys.executable``), so the notebooks run against the package under te
 """
 
 import json
-import os
 import signal
 import sys
 import threading
@@ -60,7 +59,8 @@ def test_notebook_executes(path, kernel_name):
     nb = nbformat.read(path, as_version=4)
     budget = _budget(nb)
     client = nbclient.NotebookClient(
-        nb, kernel_name=kernel_name, timeout=int(budget), resources={"metadata": {"path": str(path.parent)}},
+        nb, kernel_name=kernel_name, timeout=int(budget),
+        resources={"metadata": {"path": str(path.parent)}},
     )
 
     def on_alarm(signum, frame):

@@ -184,8 +184,9 @@ def best_radius(params: Params, law="linear", which: str = "rm", *, pore=2) -> R
     ``kmm/kmp`` for ``rp``). Where it changes sign from + to - the force has an interior maximum,
     located by bisection of ``e`` in ``ln x``; where it stays positive the force keeps growing
     (no bound, ``bounded=False``). For a 3D pore (``pore >= 3``) a large ``Rm`` (or small ``Rp``)
-    opens the pore until the probe passes untouched (``F = 0``): that side counts as falling. Result (module docstring): ``Rm`` always has an interior
-    optimum for finite ``kmp/kmm``; ``Rp`` never does (C1 holds to ``Rp -> inf``).
+    opens the pore until the probe passes untouched (``F = 0``): that side counts as falling.
+    Result (module docstring): ``Rm`` always has an interior optimum for finite ``kmp/kmm``;
+    ``Rp`` never does (C1 holds to ``Rp -> inf``).
     """
     law = check_law(law)
     check_params(params)

@@ -5,7 +5,7 @@ a notebook by leaving it as a cell's value, restyle its axes, or save it); every
 in it comes from one vectorised call of :mod:`jaxseep.analytic` over broadcast ``Params``.
 
 ==========  ===============================================================================
-``fig3``    linear law: branch ``a_mm(a_mp)``, ``Y(a_mm)``, ``Fseep(Y)``; max Fseep vs Rp/Rm, kmp/kmm
+``fig3``    linear law: the branch, ``Fseep(Y)``; max Fseep vs Rp/Rm and vs kmp/kmm
 ``fig4``    max Fseep vs Rm/Rp (optimum Rm* marked) and vs kmm/kmp (limit (12))
 ``fig5``    SI units, 1 µm particles: max Fseep and Fresist over (kmp, kmm)
 ``fig6``    SI units: max Fseep and Fresist vs Rm (optimum marked)
@@ -39,7 +39,8 @@ def save_figures(out_dir, only=None, fmt: str = "png", dpi: int = 100, palette: 
 
     Files are rendered with the Agg canvas (or its PDF/SVG counterparts), whatever the
     interactive backend. ``palette=True`` re-encodes PNGs with a 128-colour palette (about 4x
-    smaller, visually the same: for the documentation gallery). Returns ``[(number, path, seconds), ...]``; raises ``ValueError`` for an
+    smaller, visually the same: for the documentation gallery). Returns
+    ``[(number, path, seconds), ...]``; raises ``ValueError`` for an
     unknown figure number or format.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg

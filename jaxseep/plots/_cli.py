@@ -8,6 +8,7 @@ import time
 from jaxseep.cli import positive_float, print_json
 
 LEVERS = ("kmp", "kmm", "rm", "rp")
+# kept here (not imported from jaxseep.plots) so that parsing never imports matplotlib
 _FIGURE_NUMBERS = (3, 4, 5, 6, 7, 8, 9)
 _FORMATS = ("png", "pdf", "svg")
 

@@ -45,7 +45,10 @@ def fig4(law="linear", *, stiffness_ratios=FIG4_STIFFNESS, radius_ratios=FIG4_RA
     r = jnp.asarray(radius_ratios, float)
     q = jnp.logspace(-2, 3, 151)  # kmm/kmp
     f_a, f_b = (m.force for m in solve_together(
-        analytic.max_seepage, [Params(k[:, None], 1.0, x, 1.0), Params(1.0, q, 1.0, r[:, None])], law))
+        analytic.max_seepage,
+        [Params(k[:, None], 1.0, x, 1.0), Params(1.0, q, 1.0, r[:, None])],
+        law,
+    ))
     limit = analytic.max_seepage_rigid_membrane(Params(1.0, 1.0, 1.0, r), law).force
 
     fig, axes = figure(1, 2, width=4.6, height=3.6)
@@ -106,7 +109,8 @@ def fig6(law="linear", *, probe_radius: float = SI_RADIUS, stiffness: float = SI
     shrinks (C6) — and also, beyond the optimum ``Rm*`` (dotted, :func:`best_radius`), as it grows.
     """
     rm = probe_radius * jnp.logspace(np.log10(0.05), np.log10(50.0), 121)
-    (out,) = solve_together(analytic.max_seepage, [Params(stiffness, stiffness, rm, probe_radius)], law)
+    params = Params(stiffness, stiffness, rm, probe_radius)
+    (out,) = solve_together(analytic.max_seepage, [params], law)
     best = analytic.best_radius(Params(stiffness, stiffness, probe_radius, probe_radius), law, "rm")
     f, fr, x = to_numpy(out.force, out.f_resist, rm)
     r_star = float(best.radius)

@@ -13,7 +13,14 @@ import numpy as np
 from jaxseep import analytic
 from jaxseep.analytic import Params
 from jaxseep.plots._branch import BRANCH_BATCH
-from jaxseep.plots._style import colours, figure, label_panels, ratio_label, solve_together, to_numpy
+from jaxseep.plots._style import (
+    colours,
+    figure,
+    label_panels,
+    ratio_label,
+    solve_together,
+    to_numpy,
+)
 
 RADIUS_RATIOS = (0.5, 1.0, 2.0)
 LAW_STYLE = {"linear": "-", "hertz": "--"}
@@ -28,8 +35,10 @@ def fig9(*, radius_ratios=RADIUS_RATIOS, num: int = 256):
     # a) and b): one call per law over (stiffness case, radius ratio)
     kmp = jnp.array([1.0, 1e-3])[:, None]
     p_ab = Params(kmp, 1.0, 1.0, r)
-    curves = {law: solve_together(analytic.sample_branch, [p_ab], law, num, min_batch=BRANCH_BATCH)[0]
-              for law in ("linear", "hertz")}
+    curves = {
+        law: solve_together(analytic.sample_branch, [p_ab], law, num, min_batch=BRANCH_BATCH)[0]
+        for law in ("linear", "hertz")
+    }
     k = jnp.logspace(-3, 3, 61)
     p_cd = Params(k, 1.0, 1.0, r[:, None])
     (d_force,) = solve_together(analytic.force_difference, [p_cd])

@@ -114,7 +114,7 @@ def test_c2_c6_turn_at_an_optimal_membrane_radius(law):
 
 
 def test_optimal_membrane_radius_linear_asymptotes():
-    """Linear law: Rm*/Rp -> 1.57 (rigid-membrane optimum) for kmp << kmm, ~ kmp/kmm for kmp >> kmm."""
+    """Linear law: Rm*/Rp -> 1.57 (rigid-membrane optimum) for kmp << kmm, ~kmp/kmm for kmp >> kmm."""
     k = jnp.array([1e-6, 1e3, 1e5])
     best = analytic.best_radius(Params(k, 1.0, 1.0, 1.0), "linear", "rm").radius
     # kmp << kmm: maximise kmp Rm^2 Phi_membrane(Rp/Rm), the rigid-membrane limit (12)
@@ -125,7 +125,7 @@ def test_optimal_membrane_radius_linear_asymptotes():
 
 
 def test_hertz_soft_contact_prefers_smaller_membrane_particles():
-    """Beyond the paper: Hertz law, kmp << kmm: Rm* ≈ 0.57 Rp, so equal radii are past the optimum."""
+    """Beyond the paper: Hertz, kmp << kmm: Rm* ≈ 0.57 Rp, so equal radii are past the optimum."""
     s = analytic.sensitivity(Params(0.01, 1.0, 1.0, 1.0), "hertz")
     assert float(s.rm) < 0
     best = analytic.best_radius(Params(0.01, 1.0, 1.0, 1.0), "hertz", "rm")
@@ -143,7 +143,8 @@ def test_stiffness_gains_are_the_limit_cases(law):
     f_kmm = analytic.max_seepage(Params(p.kmp, stiffer, 1.0, 2.0), law).force / today
     assert np.all(np.diff(np.asarray(f_kmp), axis=0) > 0)
     assert np.all(np.diff(np.asarray(f_kmm), axis=0) > 0)
-    assert np.all(np.asarray(f_kmp) < np.asarray(gain.kmp)) and np.all(np.asarray(f_kmm) < np.asarray(gain.kmm))
+    assert np.all(np.asarray(f_kmp) < np.asarray(gain.kmp))
+    assert np.all(np.asarray(f_kmm) < np.asarray(gain.kmm))
     np.testing.assert_allclose(f_kmp[-1], gain.kmp, rtol=1e-3)
     np.testing.assert_allclose(f_kmm[-1], gain.kmm, rtol=1e-3)
     if law == "linear":
@@ -193,5 +194,5 @@ def test_advise_batched_matches_pointwise_and_steps_are_exact():
 
 def test_best_radius_under_jit():
     f = jax.jit(lambda p: analytic.best_radius(p, "linear", "rm").radius)
-    np.testing.assert_allclose(f(Params(1.0, 1.0, 1.0, 2.0)),
-                               2.0 * analytic.best_radius(Params(1.0, 1.0, 1.0, 1.0)).radius, rtol=1e-9)
+    reference = analytic.best_radius(Params(1.0, 1.0, 1.0, 1.0)).radius
+    np.testing.assert_allclose(f(Params(1.0, 1.0, 1.0, 2.0)), 2.0 * reference, rtol=1e-9)

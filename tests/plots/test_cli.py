@@ -86,5 +86,14 @@ def test_advise_3d_pore(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["pore"] == 4 and out["direction"]["rm"] == -1
     assert 0.3e-6 < out["best_rm"] < 1e-6 and out["max_gain"]["rm"] > 1.0
-    assert main(["advise", "--kmp", "1", "--kmm", "1", "--rm", "1", "--rp", "0.1", "--pore", "6"]) == 2
+    small_probe = ["--kmp", "1", "--kmm", "1", "--rm", "1", "--rp", "0.1", "--pore", "6"]
+    assert main(["advise", *small_probe]) == 2
     assert "passes without touching" in capsys.readouterr().err
+
+
+def test_cli_lists_agree_with_the_library():
+    from jaxseep import plots
+    from jaxseep.plots import _cli
+
+    assert tuple(sorted(plots.FIGURES)) == _cli._FIGURE_NUMBERS
+    assert tuple(plots.FORMATS) == _cli._FORMATS

@@ -46,7 +46,7 @@ def test_fig3_panels_and_curves(fig3):
     # C9: Fseep = 0 at first contact and at Y = 0, a single interior maximum on every curve
     for ax in (ax_c, ax_d):
         for x, y in _solid_and_limits(ax)[0].values():
-            tol = 1e-6 * y.max()  # the branch end Y = 0 is a square-root point: round-off ~ sqrt(eps)
+            tol = 1e-6 * y.max()  # Y = 0 is a square-root point of the branch: ~sqrt(eps)
             assert abs(y[0]) < tol and abs(y[-1]) < tol
             assert abs(x[-1]) < 1e-6 and x[0] > 0.5
             i = np.argmax(y)
@@ -93,7 +93,8 @@ def test_fig7_draws_three_rows_of_particles():
     for ax in drawings:
         circles = [p for p in ax.patches if type(p).__name__ == "Circle"]
         assert len(circles) == 3
-    rows = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel().endswith(("contact", "membrane", "stiffnesses"))]
+    ends = ("contact", "membrane", "stiffnesses")
+    rows = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel().endswith(ends)]
     assert rows == ["a) rigid contact", "b) rigid membrane", "c) equal stiffnesses"]
     # at the maximum the rigid-contact push is the largest of the three
     forces = [float(ax.get_title().split("Fseep = ")[1]) for ax in drawings[2::5]]
