@@ -584,6 +584,8 @@ class Compression:
     - ``state``: the state at the end (at detection for a seeped run), ``params``, ``scene``.
     - ``kmp``, ``kmm`` [nN/µm^2], ``kmp_ratio``, ``diameter`` [µm], ``plate_speed`` [µm/s],
       ``dt`` [s], ``steps``, ``wall_time_s``, ``seed``.
+    - ``frames``: with ``compress(..., trajectory=True)``, the state after every compiled chunk
+      of the compression (host copies; for :func:`jaxseep.dem.io.write_xyz_frames`).
     """
 
     status: str
@@ -610,6 +612,7 @@ class Compression:
     seed: Optional[int] = None
     n_membrane: int = 0
     n_cytoplasm: int = 0
+    frames: tuple = ()
 
     def as_dict(self) -> dict:
         """The JSON contract of ``jaxseep cell --json`` (units: µm, s, nN, nN/µm^2)."""
@@ -778,7 +781,7 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
              relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 80,
              progress: Optional[Callable[[str, int, int], None]] = None,
              checkpoint: Optional[str] = None, resume: bool = False,
-             max_chunks: Optional[int] = None) -> Compression:
+             max_chunks: Optional[int] = None, trajectory: bool = False) -> Compression:
     """Unconfined compression of ``cell`` at ``kmp / kmm = kmp_ratio`` (SPEC §2).
 
     The cell first relaxes for ``relax_time`` [s] at this kmp with the plate resting on its top
@@ -794,7 +797,8 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
     after every chunk (:mod:`jaxseep.dem.io`); with ``resume=True`` a run restarts from it and
     gives the same result, bit for bit, as an uninterrupted run. ``max_chunks``: stop the
     compression after this many chunks (status ``"incomplete"``; e.g. a run cut to a time budget,
-    to be resumed from its checkpoint).
+    to be resumed from its checkpoint). ``trajectory``: keep the state after every chunk
+    (``Compression.frames``).
     """
     from jaxseep.dem import io
 
@@ -819,13 +823,15 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
                   plate_speed=plate_speed, dt=float(params.dt), seed=cell.seed,
                   n_membrane=nm, n_cytoplasm=cell.n_cytoplasm)
 
+    frames = []
+
     def finish(status, eps_star, part, gap, t_seep, dist, rec_eps, rec_f, rec_t, st, pr, sc,
                nb, steps):
         return Compression(status=status, eps_star=eps_star, seeped_particle=part, gap=gap,
                            seep_time_s=t_seep, seep_distance=dist, eps=rec_eps,
                            plate_force=rec_f, time=rec_t, state=st, params=pr, scene=sc,
                            nbrs=nb, steps=steps, wall_time_s=_time.perf_counter() - t0,
-                           **common)
+                           frames=tuple(frames), **common)
 
     empty = np.zeros(0)
     if cell.leaked:
@@ -863,6 +869,8 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
     n_total = int(math.ceil(eps_max * D / (plate_speed * float(params.dt) * check_every)))
 
     def save(sc, st, nb, dn, ct, recs):
+        if trajectory:
+            frames.append(jax.tree.map(np.asarray, st))
         if checkpoint is not None:
             io.save_checkpoint(checkpoint, meta=meta, scene=sc, state=st, nbrs=nb,
                                params=params, done=dn, count=ct, records=recs,

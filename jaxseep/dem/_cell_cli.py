@@ -115,7 +115,7 @@ def _compress(args) -> int:
             cells.append(cell)
             res = compress(cell, args.kmp_ratio, plate_speed=args.plate_speed, dt=args.dt,
                            eps_max=args.eps_max, checkpoint=args.checkpoint,
-                           resume=args.resume,
+                           resume=args.resume, trajectory=bool(args.xyz and args.out),
                            progress=lambda st, d, t, label=label: bar(label + st, d, t))
             results.append(res)
     finally:
@@ -196,9 +196,23 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
                 fh.write(f"{r.seed},{e:.6g},{f:.6g},{t:.6g}\n")
     files["force_csv"] = str(curve)
     if xyz:
-        files["xyz"] = str(out / "cell_final.xyz")
-        io.write_xyz_frames(files["xyz"], [c.state for c in cells[:1]] + [first.state],
-                     values=[contact_load(cells[0]), contact_load(first.state, first.params)])
+        import numpy as np
+
+        frames = [cells[0].state] + list(first.frames)
+        if not first.frames or first.status == "seeped":
+            frames.append(first.state)  # the state at the first seepage
+        files["xyz"] = str(out / "cell_trajectory.xyz")
+        io.write_xyz_frames(files["xyz"], frames,
+                            values=[contact_load(s, first.params) for s in frames])
+        files["trajectory_npz"] = str(out / "cell_trajectory.npz")
+        io.save_npz(files["trajectory_npz"], "trajectory",
+                    {"kmp_ratio": first.kmp_ratio, "seed": first.seed,
+                     "diameter": first.diameter, "units": "um, s"},
+                    {"time": np.array([float(np.asarray(s.time)) for s in frames]),
+                     "x": np.stack([np.asarray(s.pos[0]) for s in frames]),
+                     "y": np.stack([np.asarray(s.pos[1]) for s in frames]),
+                     "radius": np.stack([np.asarray(s.radius) for s in frames]),
+                     "alive": np.stack([np.asarray(s.alive) for s in frames])})
     return files
 
 
@@ -270,7 +284,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None,
                    help="folder for the snapshot PNG, the plate-force curve (PNG, CSV), JSON")
     p.add_argument("--xyz", action="store_true",
-                   help="with --out: also write the initial and final states as extended XYZ")
+                   help="with --out: also write the trajectory (initial cell, every compiled "
+                   "chunk, the seepage) as extended XYZ (OVITO) and npz")
     p.add_argument("--eps-max", type=positive_float("eps-max"), default=0.7,
                    help="stop at this ε if no seepage (default 0.7)")
     p.add_argument("--plate-speed", type=positive_float("plate-speed"), default=0.025,

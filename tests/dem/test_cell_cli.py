@@ -33,8 +33,14 @@ def test_cell_json_and_files(capsys, tmp_path):
     assert d["stiffness_units"] == "nN/um^2"
     assert (d["eps_star"] is None) == (d["status"] != "seeped")
     for name in ("cell_snapshot.png", "cell_force.png", "cell_force.csv", "cell_result.json",
-                 "cell_final.xyz"):
+                 "cell_trajectory.xyz", "cell_trajectory.npz"):
         assert (tmp_path / name).stat().st_size > 100
+    from jaxseep.dem import io
+
+    frames = io.read_xyz(tmp_path / "cell_trajectory.xyz")
+    assert len(frames) >= 3 and all(len(f["radius"]) == 196 for f in frames)
+    meta, traj = io.load_npz(tmp_path / "cell_trajectory.npz", "trajectory")
+    assert traj["x"].shape == (len(frames), 196)
     csv = np.loadtxt(tmp_path / "cell_force.csv", delimiter=",", skiprows=1)
     assert csv.shape[1] == 4 and np.all(np.diff(csv[:, 1]) > 0)
 
