@@ -178,10 +178,6 @@ class CellConfig:
         """Particles in the state (membrane + preallocated cytoplasm slots)."""
         return self.n_membrane + 2 * self.n_cytoplasm
 
-    @property
-    def kmm_value(self) -> float:
-        return float(self.kmm)
-
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -682,18 +678,24 @@ def _chunk_fn(scene, n_membrane, n_intervals, check_every, batched):
     return fn
 
 
-def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None):
-    """Per particle, the sum of the magnitudes of its contact forces [nN] (numpy): the paper's
-    Fig. 11 colour ("net contact force on each particle", darker for higher forces)."""
+def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None, law=None):
+    """Per particle, the sum of the magnitudes of its particle contact forces [nN] (numpy;
+    laws (15)/(17), ``law`` defaulting to the config's): the paper's Fig. 11 colour ("net contact
+    force on each particle", darker for higher forces). At equilibrium the vector sum is about
+    zero, so the load carried, not the resultant, is what shows the stress pattern."""
     from scipy.spatial import cKDTree
+
+    from jaxseep.contact import get_law
 
     state = getattr(cell_or_state, "state", cell_or_state)
     x, y = (np.asarray(p) for p in state.pos)
     r = np.asarray(state.radius)
     t = np.asarray(state.ptype)
     alive = np.flatnonzero(np.asarray(state.alive))
+    cfg = config or getattr(cell_or_state, "config", None)
     if params is None:
-        params = cell_params(config or cell_or_state.config)
+        params = cell_params(cfg)
+    law = get_law(law if law is not None else (cfg.law if cfg is not None else "linear"))
     pts = np.stack([x[alive], y[alive]], axis=1)
     pairs = cKDTree(pts).query_pairs(2.0 * float(np.max(r[alive])), output_type="ndarray")
     i, j = alive[pairs[:, 0]], alive[pairs[:, 1]]
@@ -703,7 +705,7 @@ def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None
     k = np.where(kind == 1, float(params.kmp),
                  np.where(kind == 0, float(params.k_membrane), float(params.k_cytoplasm)))
     reff = r[i] * r[j] / (r[i] + r[j])
-    f = k * reff * np.maximum(overlap, 0.0)
+    f = np.asarray(law.force(k, reff, np.maximum(overlap, 0.0)))
     load = np.zeros(len(r))
     np.add.at(load, i, f)
     np.add.at(load, j, f)
@@ -716,7 +718,7 @@ def _grow_spec(scene, nbrs):
     return scene.replace(neighbors=spec)
 
 
-def _prepare(cell, kmp_ratio, law, plate_speed, dt, relax_time, check_every, progress):
+def _prepare(cell, kmp_ratio, law, dt):
     """The compression's scene, params and relaxed start state for one cell."""
     config = cell.config
     if law is not None and law != config.law:
@@ -809,8 +811,7 @@ def compress(cell: "Cell", kmp_ratio: Optional[float] = None, *, law: Optional[s
         raise ValueError(f"eps_max: must lie in (0, 1), got {eps_max!r}")
     if not (isinstance(check_every, (int, np.integer)) and check_every >= 1):
         raise ValueError(f"check_every: must be a positive integer, got {check_every!r}")
-    config, scene, params, state = _prepare(cell, kmp_ratio, law, plate_speed, dt, relax_time,
-                                            check_every, progress)
+    config, scene, params, state = _prepare(cell, kmp_ratio, law, dt)
     nm = config.n_membrane
     D = float(cell.diameter)
     ratio = float(params.kmp) / float(params.kmm)
@@ -921,8 +922,7 @@ def compression_start(cell: "Cell", kmp_ratio: Optional[float] = None, *,
     """Everything :func:`compress` does before the plate moves (the relaxation at this kmp), for
     callers that run the compression scan themselves (:func:`compress_scan`: gradients through
     the compression, custom ensembles). Same arguments and defaults as :func:`compress`."""
-    config, scene, params, state = _prepare(cell, kmp_ratio, law, plate_speed, dt, relax_time,
-                                            check_every, None)
+    config, scene, params, state = _prepare(cell, kmp_ratio, law, dt)
     nm = config.n_membrane
     seeped_before = bool(cell.leaked)
     nbrs = None
@@ -1010,8 +1010,7 @@ def _compress_batched(cells, kmp_ratio, *, law=None, plate_speed=0.025, dt=None,
     configs = {c.config for c in cells}
     if len(configs) != 1:
         raise ValueError("compress_ensemble: batched cells must share one CellConfig")
-    prepared = [_prepare(c, kmp_ratio, law, plate_speed, dt, relax_time, check_every, None)
-                for c in cells]
+    prepared = [_prepare(c, kmp_ratio, law, dt) for c in cells]
     config, scene = prepared[0][0], prepared[0][1]
     nm = config.n_membrane
     params = stack_trees([p[2] for p in prepared])

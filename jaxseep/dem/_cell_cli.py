@@ -10,7 +10,6 @@ Units everywhere (text and ``--json``): µm, s, nN; stiffnesses ``kmp``, ``kmm``
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -70,8 +69,8 @@ def _config(args):
     from jaxseep.dem._cell import CellConfig
 
     changes = {}
-    if getattr(args, "law", None):
-        changes["law"] = args.law
+    if getattr(args, "law", None) and getattr(args, "cell_action", None) == "init":
+        changes["law"] = args.law  # a cell initialised with that law (cached on disk)
     if getattr(args, "small", False):
         return CellConfig.small(**changes)
     return CellConfig(**changes)
@@ -91,7 +90,6 @@ def _compress(args) -> int:
     import numpy as np
 
     from jaxseep.dem._cell import compress, eps_star_summary, load_cell
-    from jaxseep.dem import io
 
     if not (0 < args.eps_max < 1):
         raise ValueError(f"--eps-max must lie in (0, 1), got {args.eps_max}")
@@ -113,7 +111,8 @@ def _compress(args) -> int:
                              progress=lambda st, d, t, label=label: bar(label + "init " + st,
                                                                         d, t))
             cells.append(cell)
-            res = compress(cell, args.kmp_ratio, plate_speed=args.plate_speed, dt=args.dt,
+            res = compress(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
+                           dt=args.dt,
                            eps_max=args.eps_max, checkpoint=args.checkpoint,
                            resume=args.resume, trajectory=bool(args.xyz and args.out),
                            progress=lambda st, d, t, label=label: bar(label + st, d, t))
@@ -137,7 +136,7 @@ def _compress(args) -> int:
                "kmp": first.kmp, "kmm": first.kmm, "kmp_ratio": first.kmp_ratio,
                "stiffness_units": "nN/um^2", "seeds": seeds,
                "runs": [r.as_dict() for r in results]}
-    out["law"] = config.law
+    out["law"] = args.law or config.law
     files = {}
     if args.out:
         files = _write_outputs(Path(args.out), results, cells, out, xyz=args.xyz)
@@ -256,7 +255,9 @@ def _init(args) -> int:
 
 def _common(p):
     p.add_argument("--law", default=None, choices=("linear", "hertz"),
-                   help="contact law: linear (15) or hertz (17) (default: linear)")
+                   help="contact law: linear (15) or hertz (17) (default: linear). A "
+                   "compression switches the shared (linear) cell to it and relaxes it first; "
+                   "'init --law' initialises a cell with it")
     p.add_argument("--small", action="store_true",
                    help="a reduced cell (60 membrane, 136 cytoplasm particles) for quick looks")
     p.add_argument("--no-cache", action="store_true",

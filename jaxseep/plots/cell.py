@@ -86,7 +86,7 @@ def snapshot(result, *, title=None, figsize=None):
         label = title or (f"initialised cell, seed {result.seed}: D = {result.diameter:.2f} µm")
     else:
         n_m, params = result.n_membrane, result.params
-        load = contact_load(state, params)
+        load = contact_load(state, params, law=result.scene.law)
         marked = result.seeped_particle
         plate = float(params.plate_y0) - float(params.plate_speed) * float(state.time)
         eps = float(params.plate_speed) * float(state.time) / result.diameter

@@ -1,7 +1,6 @@
 """``jaxseep cell`` and ``jaxseep cell init`` (issue 5): JSON contract, files, errors."""
 
 import json
-import os
 
 import numpy as np
 import pytest

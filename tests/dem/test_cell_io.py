@@ -1,7 +1,6 @@
 """Files of the cell experiment (issue 5): npz with a verified header (corrupt, truncated, foreign or mismatched files
 refused with a clear error), cells round-trip bit for bit, extended XYZ that OVITO/ASE read."""
 
-import json
 import zipfile
 
 import jax
