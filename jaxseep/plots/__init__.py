@@ -14,6 +14,8 @@ in it comes from one vectorised call of :mod:`jaxseep.analytic` over broadcast `
 ``fig9``    Hertzian vs linear: Fseep(Y) and the relative differences (18), (19)
 ==========  ===============================================================================
 
+Beyond the paper, :func:`pore_figure` is Fig. 3e/f for 3D pores of ``n`` membrane particles.
+
 :func:`save_figures` writes them to files (the ``jaxseep figures`` command).
 """
 
@@ -26,12 +28,13 @@ from jaxseep.plots._branch import branch_figure, fig3, fig8
 from jaxseep.plots._design import fig4, fig5, fig6
 from jaxseep.plots._event import fig7
 from jaxseep.plots._laws import fig9
+from jaxseep.plots._pores import pore_figure
 
 #: Figure number -> function, in the paper's order.
 FIGURES = {3: fig3, 4: fig4, 5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9}
 FORMATS = ("png", "pdf", "svg")
 
-__all__ = ["FIGURES", "FORMATS", "branch_figure", "save_figures"] + [f"fig{n}" for n in FIGURES]
+__all__ = ["FIGURES", "FORMATS", "branch_figure", "pore_figure", "save_figures"] + [f"fig{n}" for n in FIGURES]
 
 
 def save_figures(out_dir, only=None, fmt: str = "png", dpi: int = 100, palette: bool = False):
