@@ -132,7 +132,8 @@ class NeighborList:
       negative); ``reff`` (K, N): effective radius; ``kind`` (K, N) int32: ``t_i + t_j``
       (0 membrane-membrane, 1 membrane-cytoplasm, 2 cytoplasm-cytoplasm). Scenes without growth
       use these instead of gathering radii and types every step.
-    - ``ref_pos`` / ``ref_radius``: positions and radii at the last build; ``max_count`` /
+    - ``ref_pos`` / ``ref_radius`` / ``ref_alive``: positions, radii and activity at the last
+      build (a particle activated since, e.g. by division, makes the table stale); ``max_count`` /
       ``max_cell``: largest row and cell occupancy seen (int32, sticky); ``overflow``: a build
       lost pairs (sticky); ``builds``: number of builds.
     """
@@ -143,6 +144,7 @@ class NeighborList:
     kind: jax.Array
     ref_pos: Tuple[jax.Array, ...]
     ref_radius: jax.Array
+    ref_alive: jax.Array
     max_count: jax.Array
     max_cell: jax.Array
     overflow: jax.Array
@@ -174,7 +176,8 @@ def all_pairs(state) -> NeighborList:
     idx, rsum, reff, kind = _slot_data(jnp.asarray(rows, jnp.int32), state)
     zero = jnp.zeros((), jnp.int32)
     return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(state.pos),
-                        ref_radius=state.radius, max_count=jnp.asarray(n - 1, jnp.int32),
+                        ref_radius=state.radius, ref_alive=state.alive,
+                        max_count=jnp.asarray(n - 1, jnp.int32),
                         max_cell=zero, overflow=jnp.zeros((), bool), builds=zero)
 
 
@@ -247,7 +250,7 @@ def build(spec: NeighborSpec, state) -> NeighborList:
     idx, rsum, reff, kind = _slot_data(rows_table, state)
     overflow = (max_count > K) | (max_cell > C)
     return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(pos),
-                        ref_radius=radius, max_count=max_count,
+                        ref_radius=radius, ref_alive=alive, max_count=max_count,
                         max_cell=max_cell, overflow=overflow,
                         builds=jnp.ones((), jnp.int32))
 
@@ -260,12 +263,14 @@ def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
 
 
 def is_stale(spec: NeighborSpec, nbrs: NeighborList, state):
-    """Whether a contact could have appeared unseen: ``2 max|dx| + 2 max dr > skin``."""
+    """Whether a contact could have appeared unseen: ``2 max|dx| + 2 max dr > skin``, or a
+    particle was activated or deactivated since the build."""
     pos, radius, alive = state.pos, state.radius, state.alive
     disp2 = sum((p - r) ** 2 for p, r in zip(pos, nbrs.ref_pos))
     moved = jnp.sqrt(jnp.max(jnp.where(alive, disp2, 0.0)))
     grown = jnp.max(jnp.where(alive, radius - nbrs.ref_radius, 0.0))
-    return 2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin
+    activated = jnp.any(alive != nbrs.ref_alive)
+    return (2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin) | activated
 
 
 def rebuild(spec: NeighborSpec, nbrs: NeighborList, state) -> NeighborList:

@@ -296,3 +296,25 @@ def test_bad_inputs_raise_value_errors_naming_the_parameter(cell_state):
         dem.run(scene, cell_params(kmp=float("nan")), cell_state, 10)
     with pytest.raises(ValueError, match="n_steps"):
         dem.run(scene, cell_params(), cell_state, -3)
+
+
+def test_activating_a_particle_makes_the_neighbour_list_rebuild(cell_state):
+    from jaxseep.dem import _neighbors
+
+    alive = np.ones(cell_state.n, bool)
+    alive[-1] = False  # preallocated, inactive (as before a division)
+    state = cell_state.replace(alive=jnp.asarray(alive))
+    spec = dem.NeighborSpec.for_state(cell_state)
+    nb = dem.allocate_neighbors(spec, state)
+    assert not bool(jnp.any(nb.idx[:, :-1] == cell_state.n - 1))  # nobody lists it
+    assert int(_neighbors.update(spec, nb, state).builds) == int(nb.builds)  # nothing moved
+    active = state.replace(alive=jnp.ones(cell_state.n, bool))
+    nb2 = _neighbors.update(spec, nb, active)
+    assert int(nb2.builds) == int(nb.builds) + 1
+    scene = dem.make_scene(cell_state, neighbors=spec, bonds=True)
+    params = cell_params()
+    f_nl = dem.total_force(scene, params, active, nb2)
+    f_ap = dem.total_force(scene.replace(neighbors=None), params, active,
+                           dem.allocate_neighbors(None, active))
+    for a, b in zip(f_nl, f_ap):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-12)
