@@ -68,13 +68,17 @@ def _figure(rows, path):
                          [r["eps_star_std"] for r in rows],
                          all_values=[r["eps_star_all"] for r in rows])
     ax = fig.axes[0]
-    for r in rows:
-        if r["n_seeped_before"]:
-            ax.annotate(f"{r['n_seeped_before']}/{len(r['status_all'])} seep\nbefore",
-                        (r["kmp_ratio"], 0.02), fontsize=6, ha="center")
-        if r["n_held"]:
-            ax.annotate(f"{r['n_held']} held", (r["kmp_ratio"], r["eps_max"]), fontsize=6,
-                        ha="center")
+    before = [(r["kmp_ratio"], r["n_seeped_before"] / len(r["status_all"])) for r in rows
+              if r["n_seeped_before"]]
+    if before:
+        ax.scatter([b[0] for b in before], [0.0] * len(before), marker="x", color="C3",
+                   s=[20 + 60 * b[1] for b in before], zorder=6,
+                   label="seeped before compression\n(size: fraction of seeds)")
+    held = [(r["kmp_ratio"], r["eps_max"]) for r in rows if r["n_held"]]
+    if held:
+        ax.scatter([h[0] for h in held], [h[1] for h in held], marker="^", color="C2",
+                   zorder=6, label="no seepage up to ε_max")
+    ax.legend(fontsize=7, loc="lower right")
     ax.set_ylim(0, 0.9)
     fig.savefig(path, dpi=130)
 
