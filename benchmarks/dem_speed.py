@@ -119,6 +119,28 @@ def numpy_dense_steps(state, p, n_steps):
     return x, y
 
 
+def _time_chunk(scene, params, state, nbrs, n_steps, repeats=5):
+    """Seconds for ``n_steps`` in one compiled chunk of the driver (after compiling it)."""
+    import statistics
+
+    import jax
+    import jax.numpy as jnp
+
+    from jaxseep.dem import _driver
+
+    chunk = _driver._compiled_chunk(scene, n_steps, None, False)
+    done = jnp.zeros((), bool)
+    jax.block_until_ready(chunk(params, state, nbrs, done))  # compile
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(chunk(params, state, nbrs, done))
+        times.append(time.perf_counter() - t0)
+    return {"steps_per_s_scan": n_steps / min(times),
+            "steps_per_s_scan_median": n_steps / statistics.median(times),
+            "neighbor_builds": int(out[1].builds) - int(nbrs.builds), "flags": int(out[3])}
+
+
 def run(quick: bool = False) -> dict:
     import jax
 
@@ -126,7 +148,6 @@ def run(quick: bool = False) -> dict:
     import jax.numpy as jnp
 
     from jaxseep import dem
-    from jaxseep.dem import _driver
 
     try:
         from benchmarks._common import log, machine, write_json
@@ -140,6 +161,15 @@ def run(quick: bool = False) -> dict:
     st0, nb0 = dem.initialize(scene, params, state)
     dt = 0.5 * float(dem.critical_dt(scene, params, st0, nb0))
     n_steps = 200 if quick else 1000
+    results = {}
+    # the transient right after construction (the packing relaxes: frequent list rebuilds)
+    p_tr = jax.tree.map(lambda v: jnp.asarray(v, float), params.replace(dt=dt))
+    s_tr, nb_tr = dem.initialize(scene, p_tr, state)
+    results["float64_transient_after_construction"] = _time_chunk(scene, p_tr, s_tr, nb_tr,
+                                                                  n_steps)
+    log("dem_speed: float64, transient after construction: "
+        f"{results['float64_transient_after_construction']['steps_per_s_scan']:,.0f} steps/s, "
+        f"{results['float64_transient_after_construction']['neighbor_builds']} builds")
     # settle the packing first (strong drag, plate at rest), untimed; then a quasi-static
     # compression: the plate moves 0.05 µm per 1000 steps
     settle = dem.run(scene, params.replace(dt=dt, drag=1.0, plate_speed=0.0), state,
@@ -150,9 +180,11 @@ def run(quick: bool = False) -> dict:
     pk.update(dt=dt, plate_speed=0.05 / (1000 * dt),
               plate_y0=float(jnp.max(state.pos[1] + state.radius)))
     params = dem.Params(**pk)
-    results = {"n_particles": state.n, "n_membrane": N_MEMBRANE, "n_cytoplasm": N_CYTOPLASM,
-               "steps_timed": n_steps, "dt_s": dt, "plate_speed_um_per_s": pk["plate_speed"],
-               "neighbor_spec": repr(scene.neighbors)}
+    results.update({"n_particles": state.n, "n_membrane": N_MEMBRANE,
+                    "n_cytoplasm": N_CYTOPLASM, "steps_timed": n_steps, "dt_s": dt,
+                    "plate_speed_um_per_s": pk["plate_speed"],
+                    "neighbor_spec": repr(scene.neighbors),
+                    "load_average_at_start": list(os.getloadavg())})
 
     # trajectory check: engine vs NumPy dense after 100 steps
     n_check = 50 if quick else 100
@@ -165,24 +197,15 @@ def run(quick: bool = False) -> dict:
     for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
         p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
         s, nb = dem.initialize(scene, p, dem.cast_floats(state, dtype))
-        chunk = _driver._compiled_chunk(scene, n_steps, None, False)
-        done = jnp.zeros((), bool)
-        jax.block_until_ready(chunk(p, s, nb, done))  # compile
-        best = math.inf
-        for _ in range(3):
-            t0 = time.perf_counter()
-            o = jax.block_until_ready(chunk(p, s, nb, done))
-            best = min(best, time.perf_counter() - t0)
-        builds = int(o[1].builds)
+        timing = _time_chunk(scene, p, s, nb, n_steps)
         dem.run(scene, p, s, n_steps, chunk_steps=n_steps)  # compiles the driver's helpers
         t0 = time.perf_counter()
         dem.run(scene, p, s, n_steps, chunk_steps=n_steps)
         t_run = time.perf_counter() - t0
-        results[name] = {"steps_per_s_scan": n_steps / best,
-                         "steps_per_s_run": n_steps / t_run,
-                         "neighbor_builds": builds, "flags": int(o[3])}
-        log(f"dem_speed: {name}: {n_steps / best:,.0f} steps/s (scan), "
-            f"{n_steps / t_run:,.0f} steps/s (run()), {builds} neighbour builds")
+        results[name] = dict(timing, steps_per_s_run=n_steps / t_run)
+        log(f"dem_speed: {name}: {timing['steps_per_s_scan']:,.0f} steps/s (scan, best of 5; "
+            f"median {timing['steps_per_s_scan_median']:,.0f}), {n_steps / t_run:,.0f} steps/s "
+            f"(run()), {timing['neighbor_builds']} neighbour builds")
 
     n_np = 5 if quick else 20
     t0 = time.perf_counter()
@@ -190,6 +213,7 @@ def run(quick: bool = False) -> dict:
     t_np = time.perf_counter() - t0
     results["numpy_dense"] = {"steps_per_s": n_np / t_np, "steps_timed": n_np}
     log(f"dem_speed: NumPy dense: {n_np / t_np:,.1f} steps/s")
+    results["load_average_at_end"] = list(os.getloadavg())
     results["machine"] = machine()
     write_json("dem_speed", results)
     return results
