@@ -20,7 +20,7 @@ from jaxseep.dem._forces import (applied_load, bond_forces, contact_forces, kine
                                  masses, plate_force, plate_position, potential_energy,
                                  total_force, wall_force, adhesion_force)
 from jaxseep.dem._integrate import (FLAG_NONFINITE, FLAG_OVERFLOW, FLAG_RUNAWAY, check_time_step,
-                                    critical_dt, initialize, step)
+                                    critical_dt, initialize, step, step_batched)
 from jaxseep.dem._driver import RunResult, SimulationError, run, simulate
 from jaxseep.dem._detect import HeldOrSeeped, ProbeSeeped, gap_signed_distance
 from jaxseep.dem.scenes import three_particle
@@ -34,7 +34,8 @@ __all__ = [
     "Scene", "Params", "make_scene", "INTEGRATORS", "TERMS",
     "masses", "contact_forces", "bond_forces", "wall_force", "plate_force", "adhesion_force",
     "applied_load", "plate_position", "total_force", "potential_energy", "kinetic_energy",
-    "FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "initialize", "step", "critical_dt",
+    "FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "initialize", "step", "step_batched",
+    "critical_dt",
     "check_time_step",
     "SimulationError", "RunResult", "simulate", "run",
     "gap_signed_distance", "ProbeSeeped", "HeldOrSeeped",
