@@ -347,8 +347,16 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
             warnings.simplefilter("ignore")
             return analytic.max_seepage(p64, "hertz")
 
+    # the cost of the while loop running until the slowest entry is done: the same kernel on a
+    # batch made of "easy" entries only (<= median iterations), timed with the others
+    its = np.asarray(_iterations_fn("hertz")(p64))
+    easy = np.flatnonzero(its <= np.median(its))
+    p_easy = _params(pts, jnp.float64, easy[np.arange(n) % easy.size])
+    its_easy = np.asarray(_iterations_fn("hertz")(p_easy))
+
     fns = {
         "closed_linear_f64": lambda: _value_fn("linear", "auto", True)(p64),
+        "hertz_newton_f64_easy_batch": lambda: _value_fn("hertz", "auto", True)(p_easy),
         "hertz_newton_f64": lambda: _value_fn("hertz", "auto", True)(p64),
         "closed_linear_f64_force_only": lambda: _value_fn("linear", "auto", False)(p64),
         "hertz_newton_f64_force_only": lambda: _value_fn("hertz", "auto", False)(p64),
@@ -377,22 +385,7 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
     for key, v in t.items():
         log(f"  speed {key:30s} min {v['min'] * 1e3:9.2f} ms  median {v['median'] * 1e3:9.2f} ms")
 
-    its = np.asarray(_iterations_fn("hertz")(p64))
     its32 = np.asarray(_iterations_fn("hertz")(p32))
-    # the cost of the while loop running until the slowest entry is done: the same kernel on a
-    # batch made of "easy" entries only (<= median iterations), next to the closed form again
-    easy = np.flatnonzero(its <= np.median(its))
-    p_easy = _params(pts, jnp.float64, easy[np.arange(n) % easy.size])
-    its_easy = np.asarray(_iterations_fn("hertz")(p_easy))
-    t_easy = timeit_interleaved(
-        {
-            "closed_linear_f64_b": lambda: _value_fn("linear", "auto", True)(p64),
-            "hertz_newton_f64_easy_batch": lambda: _value_fn("hertz", "auto", True)(p_easy),
-        },
-        rounds=max(3, rounds // 2),
-        inner={"closed_linear_f64_b": 3},
-    )
-    t.update(t_easy)
     # latency of one parameter set per call (what a Python loop over points would pay)
     p1 = analytic.Params(*(float(x[0]) for x in (pts["kmp"], pts["kmm"], pts["rm"], pts["rp"])))
 
@@ -420,7 +413,8 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
         "grad_over_value_f32": ratio("hertz_newton_f32_grad", "hertz_newton_f32"),
         "linear_newton_over_closed": ratio("linear_newton_f64", "closed_linear_f64"),
         "f32_over_f64_hertz": ratio("hertz_newton_f32", "hertz_newton_f64"),
-        "easy_batch_over_closed": ratio("hertz_newton_f64_easy_batch", "closed_linear_f64_b"),
+        "easy_batch_over_closed": ratio("hertz_newton_f64_easy_batch", "closed_linear_f64"),
+        "easy_batch_over_full_batch": ratio("hertz_newton_f64_easy_batch", "hertz_newton_f64"),
     }
     if extended:
         ratios["jvp_over_value"] = ratio("hertz_newton_f64_jvp", "hertz_newton_f64_force_only")
@@ -797,7 +791,9 @@ def tables(data: dict) -> str:
         f"| linear law by Newton, f64 | {_fmt_t(t['linear_newton_f64']['min'])} | "
         f"{ratios['linear_newton_over_closed']:.1f}x closed | |",
         f"| Hertz on a batch of easy entries only (<= {its['easy_batch_max']} iterations) | "
-        f"{_fmt_t(t['hertz_newton_f64_easy_batch']['min'])} | {ratios['easy_batch_over_closed']:.1f}x closed | |",
+        f"{_fmt_t(t['hertz_newton_f64_easy_batch']['min'])} | {ratios['easy_batch_over_closed']:.1f}x closed"
+        + (f", {ratios['easy_batch_over_full_batch']:.2f}x the full batch" if "easy_batch_over_full_batch" in ratios else "")
+        + " | |",
     ]
     if "hertz_public_api_f64_one_point" in t:
         out.append(f"| one parameter set per call: public API / jitted kernel | "
