@@ -1,0 +1,680 @@
+"""Differentiable proxies of ``ε*`` and gradients through the whole compression (issue 6).
+
+``ε*`` (the compression ratio at the first seepage, :func:`jaxseep.dem.compress`) is an *event*:
+in the discrete trajectory it is piecewise constant in every parameter, so its derivative is
+zero almost everywhere and useless. Three smooth proxies are computed along the same
+relaxation + compression scan instead, every ``check_every`` steps (an *interval*):
+
+**Event-time proxy** ``eps_event``. For each active cytoplasm centre, ``Y_i`` is its signed
+distance to the line of its nearest membrane gap ``(g, g+1)`` (positive inside; SPEC §2: this
+is the ``Y`` of SPEC §1). The indicator is a soft minimum over the particles,
+``g(ε) = -T log Σ_i exp(-Y_i / T)`` [µm], a smooth lower bound of ``min_i Y_i`` within
+``T log n`` (``n`` the number of particles near the minimum). ``eps_event`` is where ``g`` first
+crosses 0, located inside the interval by linear interpolation between the two checks that
+bracket it, ``ε_c = ε_{k-1} + Δε g_{k-1} / (g_{k-1} - g_k)``. Its derivative is the
+implicit-function-theorem derivative of the crossing of the interpolant,
+``dε_c/dθ = -(∂g/∂θ) / (∂g/∂ε)``, from the tangents of ``g_{k-1}`` and ``g_k`` through the scan.
+The gap index ``g`` of each particle is a ``stop_gradient`` ``argmin`` (piecewise constant;
+only ``Y`` carries derivatives). As ``T -> 0``, ``g -> min Y`` and ``eps_event`` tends to the
+exact ``ε*`` up to the check resolution (it lies within one interval *before* the exact
+detector's ``ε*``, which is the first check after the crossing). When it fails: the crossing is
+a snap-through (the probe becomes unstable past max Fseep and crosses within a few intervals),
+so ``∂g/∂ε`` at the crossing is large and the derivative is dominated by how the *onset* of the
+instability moves; where the proxy crosses in a different place than the exact event (``T`` too
+large: a cluster of particles at small ``Y`` outweighs one crossing particle, or the first
+crossing particle at ``T`` is not the first exact one) it jumps discontinuously as a parameter
+moves, like ``ε*`` itself; a cell that seeps before the plate moves has no crossing
+(``seeped_before``). Its sensitivity to the packing is that of ``ε*``: it is a per-trajectory
+derivative, not the derivative of an ensemble mean.
+
+**Margin proxy** ``eps_margin``: joins the two halves of the product. For each probe (cytoplasm
+particle) the normal component, along the inward normal of its nearest gap, of the contact
+forces of the two gap particles ``g, g+1`` on it is the seepage force ``Fseep`` of SPEC (3)/(8)
+that the membrane resists (at quasi-static equilibrium it equals the push of the rest of the
+cell on the probe). Its ratio to ``analytic.max_seepage`` for that gap's radii (``Rm``: mean of
+the two; ``Rp``: the probe's) and the stiffnesses ``kmp``, ``kmm`` is reduced over the probes by
+a softmax-weighted mean (temperature ``margin_temperature``, a smooth lower bound of the maximum
+ratio). The ε at which it first reaches 1 (interpolated as above) is the paper's prediction of
+``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring is pre-tensioned
+(rest length below ``2 Rm``; the gap is open before the probe arrives) while SPEC §1 starts
+from touching, unstressed membrane particles; a probe is pushed by several neighbours and
+touches more than two membrane particles; the ring next to a gap is not fixed as the problem of
+SPEC §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not at all
+(``eps_margin`` = NaN, ``margin_max`` < 1): the notebook measures how well it predicts.
+
+**Leak proxy** ``leak``: a smooth count of cytoplasm centres outside the membrane,
+``Σ_i σ(-Y_i / T_leak)`` over the active cytoplasm particles (``σ`` the logistic function),
+recorded at every check; :func:`leak_proxy` evaluates it on a state, and the trace gives it at
+any ε (linear interpolation between checks). It tends to the exact count of
+:func:`jaxseep.dem.seepage_test` as ``T_leak -> 0`` (a particle exactly on a gap line counts
+1/2); for ``T_leak > 0`` every particle at ``Y ~ T_leak`` from a gap line contributes, so it is
+positive before any seepage.
+
+Gradients (:func:`eps_proxy_grad`) are taken through the *whole* run — the relaxation at the
+given kmp (which moves the start of the compression) and the compression — with respect to
+``kmp``, ``kmm``, ``rm`` (radius of the membrane particles), ``rp`` (radius of the cytoplasm
+particles) and any other leaf of :class:`jaxseep.dem.Params` (``k_cytoplasm``, ``drag``, ...).
+Forward mode (default): one ``jvp`` per parameter, vmapped, inside the same scan: memory flat in
+the number of steps. Reverse mode: the scan runs in chunks of ``chunk_intervals`` intervals,
+each chunk and each interval under ``jax.checkpoint`` (memory ~ number of chunks + one chunk's
+intervals + one interval's steps). Chunks after the answer is known are skipped at run time by
+a ``lax.cond``.
+
+Exploding gradients. Through the whole run the derivative is a per-trajectory derivative of a
+jammed, contact-rich packing: the tangents grow along the run (rearrangements, the snap-through
+at the seepage), and the full-run derivative is real but rough: on the reduced cell at
+kmp/kmm = 0.0762 the full forward derivative d eps/d kmp is about -144 per nN/µm^2 while the
+proxy itself changes sign of slope on parameter steps of 1e-4 (measured in
+``benchmarks/proxies_stress.py``). Remedies shipped: ``window`` (chunked truncation): only the
+last ``window`` chunks before the event are differentiated — the run uses the base values
+``theta0`` up to compression chunk ``cut`` and ``theta`` after, so the windowed proxy is itself a
+function of ``theta`` (finite differences check its derivative exactly) and its derivative is
+the response of the crossing to the parameters given the state ``window`` chunks before it
+(biased, bounded: positive d eps/d kmp, as the ensemble trend); a larger ``temperature``
+(smooths the indicator, not the dynamics); ``clip`` bounds the reported elasticities.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time as _time
+from typing import Dict, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxseep.dem._cell_detect import inside_polygon, nearest_gap
+from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step
+from jaxseep.dem._state import CYTOPLASM
+
+__all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "proxy_setup", "run_proxies",
+           "eps_proxy", "eps_proxy_grad", "GradResult", "seepage_indicator", "margin_ratio",
+           "leak_proxy", "gap_signed_distances", "probe_max_seepage", "STATE_PARAMS"]
+
+#: Parameters that live in the state, not in :class:`~jaxseep.dem.Params`.
+STATE_PARAMS = ("rm", "rp")
+
+
+@dataclasses.dataclass(frozen=True)
+class ProxyConfig:
+    """Temperatures of the proxies (static, hashable).
+
+    - ``temperature`` [µm]: of the soft minimum of ``Y`` (event-time proxy).
+    - ``margin_temperature`` (dimensionless): of the softmax over the probes' force ratios.
+    - ``leak_temperature`` [µm]: of the logistic count of the leak proxy.
+    """
+
+    temperature: float = 0.01
+    margin_temperature: float = 0.02
+    leak_temperature: float = 0.01
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{f.name}: must be positive and finite, got {v!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# per-state observables
+
+
+def gap_signed_distances(state, n_membrane: int):
+    """For every cytoplasm slot: ``(gap, Y, active)``: the nearest membrane gap ``(g, g+1)``
+    (``stop_gradient``), the signed distance ``Y`` [µm] of the centre to that gap's line
+    (positive inside the counter-clockwise ring; differentiable in the positions) and whether the
+    slot is an active cytoplasm particle."""
+    x, y = state.pos
+    vx, vy = x[:n_membrane], y[:n_membrane]
+    px, py = x[n_membrane:], y[n_membrane:]
+    gap, _, _ = nearest_gap(*(jax.lax.stop_gradient(a) for a in (px, py, vx, vy)))
+    g2 = (gap + 1) % n_membrane
+    ax, ay, bx, by = vx[gap], vy[gap], vx[g2], vy[g2]
+    ex, ey = bx - ax, by - ay
+    length = jnp.sqrt(ex * ex + ey * ey)
+    yline = (ex * (py - ay) - ey * (px - ax)) / length
+    active = state.alive[n_membrane:] & (state.ptype[n_membrane:] == CYTOPLASM)
+    return gap, yline, active
+
+
+def seepage_indicator(state, n_membrane: int, temperature: float = 0.01):
+    """Soft minimum over the active cytoplasm particles of their signed distance ``Y`` to the
+    line of their nearest membrane gap [µm]: ``-T log Σ exp(-Y/T)``; ``<= 0`` about when a centre
+    crosses the membrane chain (the event-time proxy's indicator)."""
+    _, yline, active = gap_signed_distances(state, n_membrane)
+    return _softmin(yline, active, temperature)
+
+
+def _softmin(yline, active, temperature):
+    z = jnp.where(active, -yline / temperature, -jnp.inf)
+    return -temperature * jax.nn.logsumexp(z)
+
+
+def leak_proxy(state, n_membrane: int, temperature: float = 0.01):
+    """Smooth count of active cytoplasm centres outside the membrane: ``Σ σ(-Y/T)``."""
+    _, yline, active = gap_signed_distances(state, n_membrane)
+    return jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / temperature), 0.0))
+
+
+def probe_max_seepage(params, state, n_membrane: int, law):
+    """``analytic.max_seepage(kmp, kmm, Rm, Rp).force`` [nN] for every cytoplasm slot, with
+    ``Rm`` the mean membrane radius and ``Rp`` the slot's radius (the cell's radii do not change
+    during a compression, so this is evaluated once per run). Differentiable (exact derivatives of
+    the analytic solver)."""
+    from jaxseep import analytic
+    from jaxseep.analytic import _solve
+    from jaxseep.analytic._equilibrium import get_pore
+
+    rm = jnp.mean(state.radius[:n_membrane])
+    rp = state.radius[n_membrane:]
+    p = analytic.Params(kmp=params.kmp * jnp.ones_like(rp), kmm=params.kmm * jnp.ones_like(rp),
+                        rm=rm * jnp.ones_like(rp), rp=rp)
+    return _solve._max_seepage(p, law, "auto", get_pore(2)).force
+
+
+def _gap_push(scene, params, state, n_membrane, gap, active):
+    """Inward normal component of the contact forces of the two gap particles on each probe
+    (the ``Fseep`` the gap resists) [nN]."""
+    x, y = state.pos
+    r = state.radius
+    px, py, rp = x[n_membrane:], y[n_membrane:], r[n_membrane:]
+    g2 = (gap + 1) % n_membrane
+    ex, ey = x[g2] - x[gap], y[g2] - y[gap]
+    length = jnp.sqrt(ex * ex + ey * ey)
+    nx, ny = -ey / length, ex / length  # left normal = inside of a counter-clockwise ring
+    push = jnp.zeros_like(px)
+    for m in (gap, g2):
+        dx, dy = px - x[m], py - y[m]
+        d = jnp.sqrt(dx * dx + dy * dy)
+        reff = rp * r[m] / (rp + r[m])
+        f = scene.law.force(params.kmp, reff, r[m] + rp - d)
+        push = push + f * (dx * nx + dy * ny) / d
+    return jnp.where(active, push, 0.0)
+
+
+def margin_ratio(scene, params, state, n_membrane: int, fmax, temperature: float = 0.02):
+    """Softmax-weighted mean over the probes of ``Fseep_i / max Fseep_i`` (see the module
+    docstring); ``fmax`` from :func:`probe_max_seepage`. Reaches 1 when the paper's theory says a
+    probe seeps."""
+    gap, _, active = gap_signed_distances(state, n_membrane)
+    return _margin(scene, params, state, n_membrane, fmax, temperature, gap, active)
+
+
+def _margin(scene, params, state, n_membrane, fmax, temperature, gap, active):
+    ratio = _gap_push(scene, params, state, n_membrane, gap, active) / fmax
+    z = jnp.where(active, ratio / temperature, -jnp.inf)
+    w = jax.nn.softmax(z)
+    return jnp.sum(jnp.where(active, w * ratio, 0.0)), jnp.max(jnp.where(active, ratio, -1.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# the scan
+
+
+@dataclasses.dataclass(frozen=True)
+class ProxySetup:
+    """The static part of a proxy run (hashable; built by :func:`proxy_setup`) and the traced
+    start (``params``, ``state``: the cell before the relaxation at this kmp, the plate resting on
+    its top). ``n_relax`` and ``n_chunks * chunk_intervals`` intervals of ``check_every`` steps;
+    ``plate_speed`` [µm/s] of the compression; ``diameter`` [µm] (the ``D`` of ``ε = l/D``)."""
+
+    scene: object
+    n_membrane: int
+    diameter: float
+    plate_speed: float
+    n_relax: int
+    n_chunks: int
+    chunk_intervals: int
+    check_every: int
+    proxy: ProxyConfig
+    stop_early: bool
+    params: object = dataclasses.field(compare=False, hash=False)
+    state: object = dataclasses.field(compare=False, hash=False)
+
+    @property
+    def static(self):
+        return dataclasses.replace(self, params=None, state=None)
+
+    @property
+    def n_intervals(self) -> int:
+        return self.n_chunks * self.chunk_intervals
+
+    @property
+    def eps_per_interval(self) -> float:
+        return self.plate_speed * float(self.params.dt) * self.check_every / self.diameter
+
+
+def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] = None,
+                plate_speed: float = 0.025, dt: Optional[float] = None, eps_max: float = 0.7,
+                relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 40,
+                proxy: Optional[ProxyConfig] = None, stop_early: bool = True) -> ProxySetup:
+    """The setup of a proxy run of ``cell`` at ``kmp/kmm = kmp_ratio``: same protocol, arguments
+    and defaults as :func:`jaxseep.dem.compress` (relaxation for ``relax_time`` at this kmp, then
+    the plate at ``plate_speed`` to ``eps_max``). ``stop_early``: skip the chunks after both the
+    event-time proxy and the exact detector have fired (``False``: run to ``eps_max``, e.g. for
+    the margin and leak traces)."""
+    from jaxseep.dem._cell import _prepare
+
+    if not (0 < eps_max < 1):
+        raise ValueError(f"eps_max: must lie in (0, 1), got {eps_max!r}")
+    if not (math.isfinite(plate_speed) and plate_speed > 0):
+        raise ValueError(f"plate_speed: must be positive and finite, got {plate_speed!r}")
+    config, scene, params, state = _prepare(cell, kmp_ratio, law, dt)
+    D = float(cell.diameter)
+    dt_v = float(params.dt)
+    n_int = int(math.ceil(eps_max * D / (plate_speed * dt_v * check_every)))
+    n_relax = max(1, int(math.ceil(relax_time / dt_v / check_every)))
+    return ProxySetup(scene=scene, n_membrane=config.n_membrane, diameter=D,
+                      plate_speed=float(plate_speed), n_relax=n_relax,
+                      n_chunks=int(math.ceil(n_int / chunk_intervals)),
+                      chunk_intervals=int(chunk_intervals), check_every=int(check_every),
+                      proxy=proxy or ProxyConfig(), stop_early=stop_early,
+                      params=params, state=state)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ProxyResult:
+    """Outputs of :func:`run_proxies` (arrays).
+
+    - ``eps_event``: the event-time proxy (NaN if ``g`` never crossed 0 during the compression).
+    - ``eps_margin``: the margin proxy (NaN if the force ratio never reached 1).
+    - ``eps_exact``: the exact detector's ``ε*`` on the same trajectory (first check with a
+      cytoplasm centre outside the membrane polygon; NaN if none).
+    - ``seeped_before``: an exact seepage (or ``g <= 0``) during the relaxation.
+    - ``margin_max``: the largest smooth force ratio seen; ``indicator_min``: the smallest ``g``.
+    - ``flags``: engine flags (``FLAG_OVERFLOW``: rerun with larger neighbour capacities);
+      ``intervals``: compression intervals run; ``max_count``, ``max_cell``: neighbour counts.
+    - ``trace``: per interval of the compression, ``eps``, ``indicator``, ``margin``, ``leak``,
+      ``exact`` (arrays ``(n_intervals,)``; zero in skipped chunks, see ``ran``).
+    """
+
+    eps_event: jax.Array
+    eps_margin: jax.Array
+    eps_exact: jax.Array
+    seeped_before: jax.Array
+    margin_max: jax.Array
+    indicator_min: jax.Array
+    flags: jax.Array
+    intervals: jax.Array
+    max_count: jax.Array
+    max_cell: jax.Array
+    trace: dict
+
+
+def apply_theta(setup_params, setup_state, n_membrane, theta):
+    """The params and state with the values of ``theta`` (dict: Params fields, ``rm``, ``rp``)."""
+    params, state = setup_params, setup_state
+    changes = {k: v for k, v in theta.items() if k not in STATE_PARAMS}
+    unknown = set(changes) - {f.name for f in dataclasses.fields(params)}
+    if unknown:
+        raise ValueError(f"theta: unknown parameter(s) {sorted(unknown)}; use Params fields or "
+                         f"{STATE_PARAMS}")
+    params = params.replace(**changes)
+    if "rm" in theta or "rp" in theta:
+        r = state.radius
+        idx = jnp.arange(r.shape[0])
+        if "rm" in theta:
+            r = jnp.where(idx < n_membrane, theta["rm"], r)
+        if "rp" in theta:
+            r = jnp.where(idx >= n_membrane, theta["rp"], r)
+        state = state.replace(radius=r, radius_target=r)
+    return params, state
+
+
+def _observe(static, params, state, fmax, gap=None):
+    """Indicator ``g``, smooth margin ``m`` and its max; with ``gap`` given (the assignment of
+    the probes to gaps made at the start of the interval) no ``O(n_c n_m)`` search is done."""
+    nm = static.n_membrane
+    cfg = static.proxy
+    if gap is None:
+        gap, yline, active = gap_signed_distances(state, nm)
+    else:
+        yline, active = _yline(state, nm, gap)
+    g = _softmin(yline, active, cfg.temperature)
+    m, mmax = _margin(static.scene, params, state, nm, fmax, cfg.margin_temperature, gap, active)
+    return g, m, mmax, yline, active
+
+
+def _yline(state, nm, gap):
+    x, y = state.pos
+    vx, vy = x[:nm], y[:nm]
+    px, py = x[nm:], y[nm:]
+    g2 = (gap + 1) % nm
+    ex, ey = vx[g2] - vx[gap], vy[g2] - vy[gap]
+    yline = (ex * (py - vy[gap]) - ey * (px - vx[gap])) / jnp.sqrt(ex * ex + ey * ey)
+    active = state.alive[nm:] & (state.ptype[nm:] == CYTOPLASM)
+    return yline, active
+
+
+def _exact(state, nm, active):
+    x, y = state.pos
+    inside = inside_polygon(x[nm:], y[nm:], x[:nm], y[:nm])
+    return jnp.any(active & ~inside)
+
+
+def _cross(found, eps_c, last, now, eps_last, eps_now, level, up):
+    """Update a first crossing of ``level`` by the interpolated values (see module docstring)."""
+    lv, nv = (last - level, now - level) if up else (level - last, level - now)
+    hit = ~found & (nv >= 0)
+    den = jnp.where(hit, nv - lv, 1.0)
+    w = jnp.where(hit, -lv / den, 0.0)
+    eps = eps_last + (eps_now - eps_last) * jnp.clip(w, 0.0, 1.0)
+    return found | hit, jnp.where(hit, eps, eps_c)
+
+
+def _advance_steps(static, params, state, nbrs, n):
+    def inner(c, _):
+        s, b, f = c
+        s, b, f2 = step(static.scene, params, s, b)
+        return (s, b, f | f2), None
+
+    (state, nbrs, fl), _ = jax.lax.scan(inner, (state, nbrs, jnp.zeros((), jnp.int32)), None,
+                                        length=n)
+    return state, nbrs, fl
+
+
+def _run(static, params0, state0, theta, theta0=None, cut=None):
+    """The proxy run. With ``theta0`` and ``cut`` (a traced chunk index): the run uses
+    ``theta0`` (the relaxation included) up to compression chunk ``cut`` and ``theta`` from
+    there on (the windowed proxy; ``cut < 0``: ``theta`` everywhere)."""
+    from jaxseep.dem._neighbors import build as build_neighbors
+
+    nm = static.n_membrane
+    cfg = static.proxy
+    params, state = apply_theta(params0, state0, nm, theta)
+    state_c_radius = state.radius
+    if theta0 is not None:
+        params_b, state_b = apply_theta(params0, state0, nm, theta0)
+        early = cut >= 0
+        params_r = jax.tree.map(lambda a, b: jnp.where(early, a, b), params_b, params)
+        state = jax.tree.map(lambda a, b: jnp.where(early, a, b), state_b, state)
+    else:
+        params_b, params_r, cut = params, params, jnp.asarray(-1)
+    params_c = params
+    dtype = state.pos[0].dtype
+    fmax = probe_max_seepage(params, state, nm, static.scene.law)
+    state, nbrs = initialize(static.scene, params_r.replace(plate_speed=0.0), state)
+
+    # 1. relaxation at this kmp, plate at rest
+    relax_p = params_r.replace(plate_speed=jnp.zeros_like(params_r.plate_speed))
+
+    @jax.checkpoint
+    def relax_interval(carry, _):
+        st, nb, fl, bad = carry
+        st, nb, f2 = _advance_steps(static, relax_p, st, nb, static.check_every)
+        g, _, _, _, active = _observe(static, relax_p, st, fmax)
+        return (st, nb, fl | f2, bad | _exact(st, nm, active) | (g <= 0)), None
+
+    (state, nbrs, flags, seeped_before), _ = jax.lax.scan(
+        relax_interval, (state, nbrs, jnp.zeros((), jnp.int32), jnp.zeros((), bool)), None,
+        length=static.n_relax)
+    state = state.replace(time=jnp.zeros_like(state.time))
+    speed = jnp.asarray(static.plate_speed, dtype)
+    params_c = params_c.replace(plate_speed=speed)
+    params_b = params_b.replace(plate_speed=speed)
+    params = jax.tree.map(lambda a, b: jnp.where(cut > 0, a, b), params_b, params_c)
+    D = static.diameter
+
+    g0, m0, _, _, _ = _observe(static, params, state, fmax)
+    nan = jnp.asarray(jnp.nan, dtype)
+    zero = jnp.zeros((), dtype)
+    false = jnp.zeros((), bool)
+    carry0 = dict(params=params, state=state, nbrs=nbrs, flags=flags,
+                  count=jnp.zeros((), jnp.int32), g=g0, m=m0, eps=zero, fe=false, eps_e=nan, fm=false, eps_m=nan, fx=false,
+                  eps_x=nan, mmax=m0, gmin=g0)
+
+    def one_step(c, gap):
+        """One engine step, then the indicator and the margin with the interval's gaps, and
+        the crossings located inside the step (the IFT derivative of the crossing time)."""
+        p = c["params"]
+        st, nb, f2 = step(static.scene, p, c["state"], c["nbrs"])
+        g, m, _, _, _ = _observe(static, p, st, fmax, gap)
+        eps = p.plate_speed * st.time / D
+        fe, eps_e = _cross(c["fe"], c["eps_e"], c["g"], g, c["eps"], eps, 0.0, up=False)
+        fm, eps_m = _cross(c["fm"], c["eps_m"], c["m"], m, c["eps"], eps, 1.0, up=True)
+        return dict(c, state=st, nbrs=nb, flags=c["flags"] | f2, g=g, m=m, eps=eps, fe=fe,
+                    eps_e=eps_e, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
+                    gmin=jnp.minimum(c["gmin"], g))
+
+    @jax.checkpoint
+    def interval(c, _):
+        gap, _, _ = gap_signed_distances(c["state"], nm)  # stop_gradient assignment
+        c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
+                            length=static.check_every)
+        st = c["state"]
+        _, yline, active = gap_signed_distances(st, nm)
+        ex = _exact(st, nm, active)
+        leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / cfg.leak_temperature), 0.0))
+        hit = ~c["fx"] & ex
+        c = dict(c, count=c["count"] + 1, fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"],
+                                                                           c["eps_x"]))
+        return c, dict(eps=c["eps"], indicator=c["g"], margin=c["m"], leak=leak, exact=ex)
+
+    def run_chunk(c):
+        return jax.lax.scan(interval, c, None, length=static.chunk_intervals)
+
+    def skip_chunk(c):
+        z = jnp.zeros((static.chunk_intervals,), dtype)
+        return c, dict(eps=z, indicator=z, margin=z, leak=z,
+                       exact=jnp.zeros((static.chunk_intervals,), bool))
+
+    chunk_fn = jax.checkpoint(run_chunk)
+
+    def switch(c):
+        """At chunk ``cut``: continue with ``theta`` (radii included: rebuild the table)."""
+        st = c["state"]
+        if "rm" in theta or "rp" in theta:
+            st = st.replace(radius=state_c_radius, radius_target=state_c_radius)
+        nb = build_neighbors(static.scene.neighbors, st)
+        nb = dataclasses.replace(nb, max_count=jnp.maximum(nb.max_count, c["nbrs"].max_count),
+                                 max_cell=jnp.maximum(nb.max_cell, c["nbrs"].max_cell),
+                                 overflow=nb.overflow | c["nbrs"].overflow)
+        return dict(c, params=params_c, state=st, nbrs=nb)
+
+    def chunk(c, k):
+        if theta0 is not None:
+            c = jax.lax.cond(k == cut, switch, lambda c: c, c)
+        if not static.stop_early:
+            return chunk_fn(c)
+        done = (c["fe"] & c["fx"]) | (c["flags"] != 0) | seeped_before
+        return jax.lax.cond(done, skip_chunk, chunk_fn, c)
+
+    c, trace = jax.lax.scan(chunk, carry0, jnp.arange(static.n_chunks))
+    trace = {k: v.reshape(-1) for k, v in trace.items()}
+    nb = c["nbrs"]
+    return ProxyResult(eps_event=c["eps_e"], eps_margin=c["eps_m"], eps_exact=c["eps_x"],
+                       seeped_before=seeped_before, margin_max=c["mmax"], indicator_min=c["gmin"],
+                       flags=c["flags"], intervals=c["count"], max_count=nb.max_count,
+                       max_cell=nb.max_cell, trace=trace)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(static, kind, names, windowed):
+    """One jitted program per (setup, mode, parameter names, windowed)."""
+
+    def outputs(values, params, state, values0, cut):
+        theta0 = dict(zip(names, values0)) if windowed else None
+        res = _run(static, params, state, dict(zip(names, values)), theta0, cut)
+        return jnp.stack([res.eps_event, res.eps_margin]), res
+
+    if kind == "plain":
+        return jax.jit(lambda params, state, values, values0, cut:
+                       outputs(values, params, state, values0, cut)[1])
+    if kind == "forward":
+        jac = jax.jacfwd(outputs, has_aux=True)
+    elif kind == "reverse":
+        jac = jax.jacrev(outputs, has_aux=True)
+    else:
+        raise ValueError(f"mode: expected 'forward' or 'reverse', got {kind!r}")
+
+    def f(params, state, values, values0, cut):
+        d, res = jac(values, params, state, values0, cut)  # d: tuple over names of (2,)
+        return res, jnp.stack(d, axis=-1)  # (2, n_params)
+
+    return jax.jit(f)
+
+
+def _grow(setup: ProxySetup, res) -> ProxySetup:
+    spec = setup.scene.neighbors.grown(int(np.max(np.asarray(res.max_count))),
+                                       int(np.max(np.asarray(res.max_cell))))
+    return dataclasses.replace(setup, scene=setup.scene.replace(neighbors=spec))
+
+
+def _check(setup, res):
+    """Returns a grown setup to rerun, or None; raises on instability."""
+    flags = int(np.asarray(res.flags))
+    if flags & FLAG_OVERFLOW:
+        return _grow(setup, res)
+    if flags:
+        from jaxseep.dem._driver import SimulationError
+        from jaxseep.dem._integrate import describe_flags
+
+        raise SimulationError(f"proxy run unstable ({describe_flags(flags)}); reduce dt")
+    return None
+
+
+def _theta_values(setup: ProxySetup, names):
+    vals = []
+    for n in names:
+        if n == "rm":
+            vals.append(float(np.mean(np.asarray(setup.state.radius)[:setup.n_membrane])))
+        elif n == "rp":
+            vals.append(float(np.mean(np.asarray(setup.state.radius)[setup.n_membrane:])))
+        elif n in {f.name for f in dataclasses.fields(setup.params)}:
+            vals.append(float(np.asarray(getattr(setup.params, n))))
+        else:
+            raise ValueError(f"wrt: unknown parameter {n!r}; use Params fields or {STATE_PARAMS}")
+    return vals
+
+
+def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], names=None,
+             theta0: Optional[Dict[str, float]] = None, cut: int = -1):
+    theta = dict(theta or {})
+    names = tuple(names if names is not None else theta)
+    base = dict(zip(names, _theta_values(setup, names)))
+    base.update({k: float(v) for k, v in theta.items()})
+    names = tuple(base)
+    dtype = setup.state.pos[0].dtype
+    values = tuple(jnp.asarray(base[n], dtype) for n in names)
+    windowed = theta0 is not None
+    b0 = dict(base, **(theta0 or {}))
+    values0 = tuple(jnp.asarray(b0[n], dtype) for n in names)
+    for _ in range(6):
+        fn = _compiled(setup.static, kind, names, windowed)
+        out = fn(setup.params, setup.state, values, values0, jnp.asarray(cut, jnp.int32))
+        res = out if kind == "plain" else out[0]
+        grown = _check(setup, res)
+        if grown is None:
+            return setup, names, out
+        setup = grown
+    raise RuntimeError("proxy run: the neighbour list kept overflowing")
+
+
+def run_proxies(setup: ProxySetup, theta: Optional[Dict[str, float]] = None, *,
+                theta0: Optional[Dict[str, float]] = None, cut: int = -1) -> ProxyResult:
+    """Run the relaxation and the compression of ``setup`` with the parameter values ``theta``
+    (dict; Params fields, ``rm``, ``rp``; default: the setup's) and return the proxies
+    (:class:`ProxyResult`, host arrays). Reruns with larger neighbour capacities on overflow.
+    With ``theta0`` and ``cut >= 0``: the *windowed* run, ``theta0`` until compression chunk
+    ``cut`` (relaxation included), ``theta`` after (what :func:`eps_proxy_grad` with ``window``
+    differentiates)."""
+    _, _, res = _execute(setup, "plain", theta, theta0=theta0, cut=cut)
+    return jax.tree.map(np.asarray, res)
+
+
+def _crossing_chunk(setup: ProxySetup, res) -> int:
+    """Chunk index of the event-time proxy's crossing (the last chunk run if none)."""
+    ind = np.asarray(res.trace["indicator"])
+    ran = int(np.asarray(res.intervals))
+    hit = np.flatnonzero(ind[:ran] <= 0)
+    k = int(hit[0]) if hit.size else max(ran - 1, 0)
+    return k // setup.chunk_intervals
+
+
+def eps_proxy(cell, kmp_ratio: Optional[float] = None, **kw) -> float:
+    """The event-time proxy of ``ε*`` for ``cell`` at ``kmp_ratio`` (``kw``: :func:`proxy_setup`)."""
+    return float(run_proxies(proxy_setup(cell, kmp_ratio, **kw)).eps_event)
+
+
+@dataclasses.dataclass(frozen=True)
+class GradResult:
+    """:func:`eps_proxy_grad`: ``eps_proxy`` (event-time proxy) and ``d_eps_proxy`` (dict name ->
+    derivative), ``eps_margin`` and ``d_eps_margin`` likewise, ``eps_exact`` (the exact detector
+    on the same trajectory), ``values`` (the point), ``mode``, ``clipped`` (names whose
+    derivative was clipped), ``wall_time_s``, ``result`` (the :class:`ProxyResult`)."""
+
+    eps_proxy: float
+    d_eps_proxy: Dict[str, float]
+    eps_margin: float
+    d_eps_margin: Dict[str, float]
+    eps_exact: float
+    values: Dict[str, float]
+    mode: str
+    clipped: tuple
+    wall_time_s: float
+    result: object
+
+    def as_dict(self) -> dict:
+        def num(v):
+            return None if v is None or not math.isfinite(v) else float(v)
+
+        return {"eps_proxy": num(self.eps_proxy),
+                "d_eps_proxy": {k: num(v) for k, v in self.d_eps_proxy.items()},
+                "eps_margin": num(self.eps_margin),
+                "d_eps_margin": {k: num(v) for k, v in self.d_eps_margin.items()},
+                "eps_exact_same_run": num(self.eps_exact), "grad_mode": self.mode,
+                "grad_values": self.values, "grad_clipped": list(self.clipped),
+                "grad_wall_time_s": self.wall_time_s}
+
+
+def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"), *,
+                   theta: Optional[Dict[str, float]] = None, mode: str = "forward",
+                   window: Optional[int] = None, clip: Optional[float] = None) -> GradResult:
+    """The event-time and margin proxies of ``setup`` and their derivatives with respect to the
+    parameters ``wrt`` (Params fields, ``rm``, ``rp``) at the setup's values (or ``theta``),
+    through the whole relaxation + compression scan. ``mode``: ``"forward"`` (``jacfwd``, memory
+    flat in steps) or ``"reverse"`` (``jacrev`` through checkpointed chunks). ``clip``: bound the
+    elasticities ``|d log ε / d log θ|`` at ``clip`` (a remedy for exploding gradients; the
+    clipped names are reported). ``window``: differentiate only the last ``window`` chunks
+    before the event (chunked truncation, see the module docstring): a first plain run finds the
+    chunk of the crossing, the second runs the windowed proxy there (``cut`` reported in
+    ``values``)."""
+    if mode not in ("forward", "reverse"):
+        raise ValueError(f"mode: expected 'forward' or 'reverse', got {mode!r}")
+    t0 = _time.perf_counter()
+    wrt = tuple(wrt)
+    theta = dict(theta or {})
+    names = wrt + tuple(k for k in theta if k not in wrt)
+    cut, theta0 = -1, None
+    if window is not None:
+        if not (isinstance(window, int) and window >= 1):
+            raise ValueError(f"window: must be None or a positive integer, got {window!r}")
+        first = run_proxies(setup, theta)
+        cut = _crossing_chunk(setup, first) - window + 1
+        if cut >= 0:
+            full = dict(zip(names, _theta_values(setup, names)))
+            theta0 = dict(full, **{k: float(v) for k, v in theta.items()})
+    setup, names, (res, jac) = _execute(setup, mode, theta, names=names, theta0=theta0,
+                                        cut=cut)
+    res = jax.tree.map(np.asarray, res)
+    jac = np.asarray(jac)
+    values = dict(zip(names, (float(v) for v in _theta_values(setup, names))))
+    values.update({k: float(v) for k, v in theta.items()})
+    values["cut"] = cut
+    d_e = {n: float(jac[0, i]) for i, n in enumerate(names) if n in wrt}
+    d_m = {n: float(jac[1, i]) for i, n in enumerate(names) if n in wrt}
+    clipped = []
+    eps_e = float(res.eps_event)
+    if clip is not None:
+        for n in wrt:
+            bound = clip * abs(eps_e) / abs(values[n])
+            if abs(d_e[n]) > bound:
+                d_e[n] = math.copysign(bound, d_e[n])
+                clipped.append(n)
+    return GradResult(eps_proxy=eps_e, d_eps_proxy=d_e, eps_margin=float(res.eps_margin),
+                      d_eps_margin=d_m, eps_exact=float(res.eps_exact), values=values, mode=mode,
+                      clipped=tuple(clipped), wall_time_s=_time.perf_counter() - t0, result=res)
