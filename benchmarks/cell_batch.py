@@ -1,8 +1,9 @@
 """Ensembles of seeds: one vmapped batch against one cell after another (issue 5/6).
 
 ``compress_ensemble(cells, ratio, batched=True)`` runs the compression phase of several seeds as
-one ``vmap`` over the compiled chunk; ``batched=False`` runs them one after another. Both give
-the same ``ε*`` bit for bit (checked here). On CPU the batch is slower: under ``vmap`` the
+one ``vmap`` over the compiled chunk; ``batched=False`` runs them one after another. Both run
+the same dynamics (equal up to rounding: vmap may fuse the arithmetic differently; the ``ε*`` of
+the seeds here come out identical, checked). On CPU the batch is slower: under ``vmap`` the
 neighbour-list rebuild (a ``lax.cond``) becomes a select that rebuilds for every member at every
 step. Writes ``results/cell_batch.json`` (``--quick``: 2 seeds).
 """

@@ -18,7 +18,8 @@ import numpy as np
 RATIOS = [0.0593, 0.0762, 0.0445]
 
 
-def run(quick: bool = False, ratios=None, n_seeds: int = 4, name="cell_convergence") -> dict:
+def run(quick: bool = False, ratios=None, n_seeds: int = 4, name="cell_convergence",
+        extra=()) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -33,6 +34,8 @@ def run(quick: bool = False, ratios=None, n_seeds: int = 4, name="cell_convergen
     base_dt, base_v = config.dt, 0.025
     variants = {"base": (base_dt, base_v), "dt/2": (base_dt / 2, base_v),
                 "speed/2": (base_dt, base_v / 2)}
+    if "speed/4" in extra:
+        variants["speed/4"] = (base_dt, base_v / 4)
     cells = [load_cell(s, config) for s in seeds]
     rows = []
     t_all = time.perf_counter()
@@ -47,7 +50,7 @@ def run(quick: bool = False, ratios=None, n_seeds: int = 4, name="cell_convergen
                            "steps_all": [x.steps for x in res],
                            "wall_time_s": time.perf_counter() - t0}
         base = row["base"]["eps_star_all"]
-        for name_v in ("dt/2", "speed/2"):
+        for name_v in [v for v in variants if v != "base"]:
             other = row[name_v]["eps_star_all"]
             diffs = [None if (a is None or b is None) else b - a for a, b in zip(base, other)]
             ok = [d for d in diffs if d is not None]
@@ -72,6 +75,8 @@ if __name__ == "__main__":
     ap.add_argument("--ratios", default=None)
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--name", default="cell_convergence")
+    ap.add_argument("--speed4", action="store_true", help="also the plate speed / 4")
     a = ap.parse_args()
     ratios = None if a.ratios is None else [float(x) for x in a.ratios.split(",")]
-    run(quick=a.quick, ratios=ratios, n_seeds=a.seeds, name=a.name)
+    run(quick=a.quick, ratios=ratios, n_seeds=a.seeds, name=a.name,
+        extra=("speed/4",) if a.speed4 else ())

@@ -987,9 +987,11 @@ def compress_scan(scene, params, state, nbrs, n_intervals: int, check_every: int
 def compress_ensemble(cells: Sequence["Cell"], kmp_ratio: Optional[float] = None, *,
                       batched: bool = False, progress=None, **kw) -> list:
     """Compress several cells (e.g. seeds) at one ratio; returns a list of
-    :class:`Compression`. ``batched=True`` runs the compression phase as one vmapped batch
-    (same config); by default the cells run one after another, which on CPU is faster (under
-    ``vmap`` the neighbour-list rebuild test is evaluated for every member at every step)."""
+    :class:`Compression`. ``batched=True`` runs the relaxation and the compression as one
+    vmapped batch (same config; the same dynamics up to rounding); by default the cells run one
+    after another, which on CPU is about 8x faster (measured, ``benchmarks/cell_batch.py``:
+    under ``vmap`` the neighbour-list rebuild ``lax.cond`` becomes a select that rebuilds for
+    every member at every step)."""
     if not batched:
         out = []
         for i, cell in enumerate(cells):

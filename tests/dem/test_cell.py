@@ -190,3 +190,20 @@ def test_ensemble_summary():
     assert s["eps_star_std"] == pytest.approx(np.std([0.4, 0.5], ddof=1))
     assert s["n_held"] == 1 and s["n_seeped_before"] == 1
     assert s["eps_star_all"] == [0.4, 0.5, None, None]
+
+
+def test_batched_ensemble_equals_sequential(small_cell):
+    from jaxseep.dem import compress_ensemble
+
+    other = load_cell(1, CellConfig.small())
+    seq = compress_ensemble([small_cell, other], 0.0762, eps_max=0.1)
+    bat = compress_ensemble([small_cell, other], 0.0762, eps_max=0.1, batched=True)
+    for a, b in zip(seq, bat):  # the same run, up to rounding (vmap may fuse differently)
+        assert a.status == b.status and a.steps == b.steps
+        np.testing.assert_allclose(a.plate_force, b.plate_force, rtol=1e-9, atol=1e-12)
+
+
+def test_hertz_compression_runs(small_cell):
+    res = compress(small_cell, 0.0762, law="hertz", eps_max=0.08)
+    assert res.status == "held" and np.all(np.isfinite(res.plate_force))
+    assert res.scene.law.n == 1.5
