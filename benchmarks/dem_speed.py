@@ -119,6 +119,17 @@ def numpy_dense_steps(state, p, n_steps):
     return x, y
 
 
+def _chunk_call(scene, params, state, nbrs, n_steps):
+    """A zero-argument call of the driver's compiled chunk of ``n_steps`` steps."""
+    import jax.numpy as jnp
+
+    from jaxseep.dem import _driver
+
+    chunk = _driver._compiled_chunk(scene, n_steps, None, False)
+    done = jnp.zeros((), bool)
+    return lambda: chunk(params, state, nbrs, done)
+
+
 def _time_chunk(scene, params, state, nbrs, n_steps, repeats=5):
     """Seconds for ``n_steps`` in one compiled chunk of the driver (after compiling it)."""
     import statistics
@@ -139,6 +150,149 @@ def _time_chunk(scene, params, state, nbrs, n_steps, repeats=5):
     return {"steps_per_s_scan": n_steps / min(times),
             "steps_per_s_scan_median": n_steps / statistics.median(times),
             "neighbor_builds": int(out[1].builds) - int(nbrs.builds), "flags": int(out[3])}
+
+
+# --------------------------------------------------------------------------- JAX-MD baseline
+def _import_jax_md():
+    """``(space, partition)`` of JAX-MD, or None. Not a dependency: found on the path, or in
+    the folder named by ``$JAX_MD_PATH`` (e.g. an unpacked wheel plus ``jraph``). Its package
+    ``__init__`` pulls in flax for the neural-network potentials, which this benchmark does
+    not need, so the two modules used are loaded directly when that import fails."""
+    import importlib
+    import types
+
+    path = os.environ.get("JAX_MD_PATH")
+    if path and path not in sys.path:
+        sys.path.insert(0, path)
+    try:
+        from jax_md import partition, space
+        return space, partition
+    except ImportError:
+        pass
+    for base in ([path] if path else []) + sys.path:
+        folder = os.path.join(base or ".", "jax_md")
+        if os.path.isfile(os.path.join(folder, "partition.py")):
+            pkg = types.ModuleType("jax_md")
+            pkg.__path__ = [folder]
+            sys.modules["jax_md"] = pkg
+            try:
+                return (importlib.import_module("jax_md.space"),
+                        importlib.import_module("jax_md.partition"))
+            except ImportError:
+                del sys.modules["jax_md"]
+                return None
+    return None
+
+
+def jax_md_program(state, p, n_steps, skin, autodiff=False):
+    """The same physics on JAX-MD's neighbour list (ordered sparse format, the cell-list
+    build of ``partition.neighbor_list``) and the same Verlet scheme, with the conservative
+    forces either written by hand (``autodiff=False``: pair forces scattered with
+    ``segment_sum``) or, as JAX-MD computes them, as ``-grad`` of the total elastic energy
+    (``autodiff=True``); the dashpot and drag are added by hand in both. Returns
+    ``(program, (R, V, nbrs), shift)`` with ``program(R, V, nbrs) -> (R, V, nbrs)``, or
+    None when JAX-MD is not available."""
+    mods = _import_jax_md()
+    if mods is None:
+        return None
+    space, partition = mods
+    import jax
+    import jax.numpy as jnp
+
+    r = jnp.asarray(state.radius)
+    typ = jnp.asarray(state.ptype)
+    partner = jnp.asarray(state.bond_partner)
+    rest = jnp.asarray(state.bond_rest)
+    nb = partner.shape[0]
+    n = r.shape[0]
+    m = p["density"] * math.pi * r * r
+    R0 = jnp.stack([jnp.asarray(a) for a in state.pos], axis=1)
+    shift = R0.min(axis=0) - 5.0
+    box = float(jnp.max(R0.max(axis=0) - shift)) + 5.0
+    displacement, _ = space.free()
+    neighbor_fn = partition.neighbor_list(displacement, box, r_cutoff=float(2 * r.max()),
+                                          dr_threshold=skin, capacity_multiplier=1.25,
+                                          format=partition.NeighborListFormat.OrderedSparse)
+    kk = jnp.stack([jnp.asarray(p["k_membrane"]), jnp.asarray(p["kmp"]),
+                    jnp.asarray(p["k_cytoplasm"])])
+    dt = p["dt"]
+
+    def energy(R, nbrs, t):
+        i, j = nbrs.idx
+        valid = i < n
+        i_, j_ = jnp.minimum(i, n - 1), jnp.minimum(j, n - 1)
+        dR = R[j_] - R[i_]
+        d = jnp.sqrt(jnp.where(valid, jnp.sum(dR * dR, axis=1), 1.0))
+        a = jnp.where(valid, r[i_] + r[j_] - d, -1.0)
+        reff = r[i_] * r[j_] / (r[i_] + r[j_])
+        e = jnp.sum(jnp.where(a > 0, 0.5 * kk[typ[i_] + typ[j_]] * reff * a * a, 0.0))
+        bR = R[partner] - R[:nb, None, :]
+        bd = jnp.sqrt(jnp.sum(bR * bR, axis=2))
+        ext = jnp.maximum(bd - rest, 0.0)
+        e = e + jnp.sum(0.25 * p["kmm"] * 0.5 * (r[:nb, None] + r[partner]) * ext * ext) / 2
+        y = R[:, 1] + shift[1]
+        aw = r - (y - p["wall_y"])
+        at = r - (p["plate_y0"] - p["plate_speed"] * t - y)
+        e = e + jnp.sum(jnp.where(aw > 0, 0.5 * p["k_wall"] * r * aw * aw, 0.0))
+        return e + jnp.sum(jnp.where(at > 0, 0.5 * p["k_wall"] * r * at * at, 0.0))
+
+    def forces_autodiff(R, V, nbrs, t):
+        i, j = nbrs.idx
+        valid = i < n
+        i_, j_ = jnp.minimum(i, n - 1), jnp.minimum(j, n - 1)
+        dR = R[j_] - R[i_]
+        d = jnp.sqrt(jnp.where(valid, jnp.sum(dR * dR, axis=1), 1.0))
+        a = jnp.where(valid, r[i_] + r[j_] - d, -1.0)
+        vn = jnp.sum((V[j_] - V[i_]) * dR, axis=1) / d
+        pair = jnp.where(a > 0, p["dashpot"] * vn / d, 0.0)[:, None] * dR
+        F = jax.ops.segment_sum(pair, i_, n) - jax.ops.segment_sum(pair, j_, n)
+        return F - jax.grad(energy)(R, nbrs, t) - p["drag"] * V
+
+    def forces(R, V, nbrs, t):
+        if autodiff:
+            return forces_autodiff(R, V, nbrs, t)
+        i, j = nbrs.idx
+        valid = i < n
+        i_, j_ = jnp.minimum(i, n - 1), jnp.minimum(j, n - 1)
+        dR = R[j_] - R[i_]
+        d = jnp.sqrt(jnp.sum(dR * dR, axis=1))
+        d = jnp.where(valid, d, 1.0)
+        a = jnp.where(valid, r[i_] + r[j_] - d, -1.0)
+        reff = r[i_] * r[j_] / (r[i_] + r[j_])
+        f = jnp.where(a > 0, kk[typ[i_] + typ[j_]] * reff * a, 0.0)
+        vn = jnp.sum((V[j_] - V[i_]) * dR, axis=1) / d
+        coef = -f / d + jnp.where(a > 0, p["dashpot"] * vn / d, 0.0)
+        pair = coef[:, None] * dR
+        F = jax.ops.segment_sum(pair, i_, n) - jax.ops.segment_sum(pair, j_, n)
+        bR = R[partner] - R[:nb, None, :]
+        bd = jnp.sqrt(jnp.sum(bR * bR, axis=2))
+        pull = p["kmm"] * 0.5 * (r[:nb, None] + r[partner]) * jnp.maximum(0.5 * (bd - rest), 0)
+        F = F.at[:nb].add(jnp.sum((pull / bd)[..., None] * bR, axis=1))
+        y = R[:, 1] + shift[1]
+        wall = jnp.where(r - (y - p["wall_y"]) > 0, p["k_wall"] * r * (r - (y - p["wall_y"])), 0)
+        plate = p["plate_y0"] - p["plate_speed"] * t
+        top = jnp.where(r - (plate - y) > 0, p["k_wall"] * r * (r - (plate - y)), 0.0)
+        F = F.at[:, 1].add(wall - top)
+        return F - p["drag"] * V
+
+    def program(R, V, nbrs, t0=0.0):
+        def body(carry, k):
+            R, V, F, nbrs = carry
+            t = t0 + (k + 1) * dt
+            V = V + 0.5 * dt * F / m[:, None]
+            R = R + dt * V
+            nbrs = nbrs.update(R)
+            F = forces(R, V, nbrs, t)
+            V = V + 0.5 * dt * F / m[:, None]
+            return (R, V, F, nbrs), None
+
+        F0 = forces(R, V, nbrs, t0)
+        (R, V, F, nbrs), _ = jax.lax.scan(body, (R, V, F0, nbrs), jnp.arange(n_steps))
+        return R, V, nbrs
+
+    R = R0 - shift
+    V = jnp.stack([jnp.asarray(a) for a in state.vel], axis=1)
+    return jax.jit(program), (R, V, neighbor_fn.allocate(R)), shift
 
 
 def run(quick: bool = False) -> dict:
@@ -194,18 +348,67 @@ def run(quick: bool = False) -> dict:
     results["trajectory_max_deviation_um_vs_numpy"] = dev
     log(f"dem_speed: engine vs NumPy after {n_check} steps: max |dx| = {dev:.2e} µm")
 
+    # every contender compiled first, then timed in interleaved rounds (A B C A B C ...), so
+    # that load from other processes on this shared machine biases none of them
+    contenders = {}
     for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
         p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
         s, nb = dem.initialize(scene, p, dem.cast_floats(state, dtype))
-        timing = _time_chunk(scene, p, s, nb, n_steps)
+        contenders[f"engine_{name}"] = (_chunk_call(scene, p, s, nb, n_steps),
+                                        lambda o, nb=nb: int(o[1].builds) - int(nb.builds))
         dem.run(scene, p, s, n_steps, chunk_steps=n_steps)  # compiles the driver's helpers
-        t0 = time.perf_counter()
-        dem.run(scene, p, s, n_steps, chunk_steps=n_steps)
-        t_run = time.perf_counter() - t0
-        results[name] = dict(timing, steps_per_s_run=n_steps / t_run)
-        log(f"dem_speed: {name}: {timing['steps_per_s_scan']:,.0f} steps/s (scan, best of 5; "
-            f"median {timing['steps_per_s_scan_median']:,.0f}), {n_steps / t_run:,.0f} steps/s "
-            f"(run()), {timing['neighbor_builds']} neighbour builds")
+        contenders[f"engine_{name}_run"] = (
+            lambda p=p, s=s: dem.run(scene, p, s, n_steps, chunk_steps=n_steps).state.pos,
+            None)
+
+    jmd = jax_md_program(state, pk, n_steps, skin=scene.neighbors.skin)
+    if jmd is None:
+        results["jax_md"] = "not installed (optional: set JAX_MD_PATH to an unpacked jax-md)"
+        log("dem_speed: JAX-MD not found, skipped")
+    else:
+        program, (R, V, nbrs), shift = jmd
+        check = jax_md_program(state, pk, n_check, skin=scene.neighbors.skin)[0]
+        Rc = np.asarray(check(R, V, nbrs)[0] + shift)
+        dev_md = float(max(np.max(np.abs(Rc[:, a] - np.asarray(out.state.pos[a])))
+                           for a in range(2)))
+        import glob
+
+        dist = sorted(glob.glob(os.path.join(os.environ.get("JAX_MD_PATH", "."),
+                                             "jax_md-*.dist-info")))
+        results["jax_md"] = {"trajectory_max_deviation_um_vs_engine": dev_md,
+                             "format": "OrderedSparse", "float": "float64",
+                             "version": os.path.basename(dist[-1])[7:-10] if dist else "?",
+                             "note": "jax_md.space + jax_md.partition only (cell-list "
+                                     "neighbour list); forces as described in "
+                                     "jax_md_program"}
+        log(f"dem_speed: JAX-MD trajectory vs engine after {n_check} steps: {dev_md:.2e} µm")
+        for label, autodiff in (("hand_forces", False), ("energy_autodiff", True)):
+            prog, args, _ = jax_md_program(state, pk, n_steps, skin=scene.neighbors.skin,
+                                           autodiff=autodiff)
+            contenders[f"jax_md_{label}_float64"] = (
+                lambda prog=prog, args=args: prog(*args), None)
+
+    for fn, _ in contenders.values():
+        jax.block_until_ready(fn())  # compile
+    times = {k: [] for k in contenders}
+    extra = {}
+    for _ in range(7):
+        for key, (fn, info) in contenders.items():
+            t0 = time.perf_counter()
+            o = jax.block_until_ready(fn())
+            times[key].append(time.perf_counter() - t0)
+            if info is not None:
+                extra[key] = info(o)
+    timings = {}
+    for key, ts in times.items():
+        timings[key] = {"steps_per_s_best": n_steps / min(ts),
+                        "steps_per_s_median": n_steps / float(np.median(ts))}
+        if key in extra:
+            timings[key]["neighbor_builds"] = extra[key]
+        log(f"dem_speed: {key}: {n_steps / min(ts):,.0f} steps/s (best of 7), median "
+            f"{n_steps / float(np.median(ts)):,.0f}" +
+            (f", {extra[key]} neighbour builds" if key in extra else ""))
+    results["timings"] = timings
 
     n_np = 5 if quick else 20
     t0 = time.perf_counter()
