@@ -299,7 +299,8 @@ def register(subparsers) -> None:
                    help="with --checkpoint: continue from it (same result as uninterrupted)")
     _common(p)
     p.set_defaults(func=_compress)
-    sub = p.add_subparsers(dest="cell_action", metavar="ACTION")
+    sub = p.add_subparsers(dest="cell_action", metavar="[init]",
+                           title="optional action (default: compress)")
     sub.required = False
     q = sub.add_parser("init", help="regenerate an initialised cell and save it (npz)",
                        description="Initialise the cell of a seed (growth, division, "
