@@ -116,10 +116,16 @@ class CellConfig:
 
     Chosen here (module docstring): ``kmm`` [nN/µm^2]; ``init_kmp_ratio`` (kmp/kmm during the
     initialisation); ``k_cytoplasm``, ``k_membrane`` (None: = kmm), ``k_wall`` (None: = kmm)
-    [nN/µm^2]; ``bond_rest`` [µm] (ring-spring rest length, centre to centre); ``drag``
-    [nN s/µm]; ``dt`` [s]; ``growth_time`` [s] (time for the radii to grow from 0.2 to 0.35
-    µm, division included); ``relax_time`` [s] (free relaxation after growth); ``settle_time``
-    [s] (relaxation on the adhesive base).
+    [nN/µm^2]; ``bond_rest`` [µm] (ring-spring rest length, centre to centre); ``density``
+    [nN s^2/µm^3] (mass = density x area: a fictitious inertia for quasi-static runs);
+    ``drag`` [nN s/µm] (global viscous damping ``-drag v`` of the Verlet integrator);
+    ``membrane_mobility`` (``State.mobile`` of the membrane particles: their acceleration is
+    divided by ``1 / membrane_mobility``, a mass scaling); ``dt`` [s]; ``growth_time`` [s] (time
+    for the radii to grow from 0.2 to 0.35 µm, division included); ``relax_time`` [s] (free
+    relaxation after growth); ``settle_time`` [s] (relaxation on the adhesive base).
+
+    Changing any field changes :meth:`digest`, so cached cells are never reused for another
+    recipe. ``CellConfig.small()`` is a reduced cell for tests.
     """
 
     n_membrane: int = 155
@@ -156,6 +162,9 @@ class CellConfig:
                 continue
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{f.name}: must be positive and finite, got {v!r}")
+        from jaxseep.contact import get_law
+
+        get_law(self.law)  # ValueError naming the law
         if self.rp <= self.r_cytoplasm0:
             raise ValueError(f"rp: must exceed r_cytoplasm0 ({self.r_cytoplasm0}), got {self.rp}")
         if self.ring_radius <= 2 * (self.rm + self.r_cytoplasm0):
@@ -211,7 +220,7 @@ def cell_scene(config: CellConfig, state, *, growth: bool):
     neighbour table). The neighbour grid covers the initial ring with margins (wide enough for
     the flattened cell at ε = 0.7; particles outside it are clipped into the border cells, which
     stays exact)."""
-    spec = NeighborSpec.for_state(state, capacity=24, cell_capacity=12)
+    spec = NeighborSpec.for_state(state, capacity=24, cell_capacity=12)  # grown on overflow
     return make_scene(state, law=config.law, integrator="verlet", neighbors=spec, drag=True,
                       bonds=True, wall=True, plate=True, adhesion=True, growth=growth)
 
@@ -438,11 +447,14 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
 
     1. The ring and the random placement (:func:`numpy.random.default_rng` seeded by ``seed``).
     2. Growth of the cytoplasm radii at a constant rate to ``sqrt(2) r0`` (twice the area) while
-       the ring springs contract the ring; 3. division of every particle into two of radius
+       the ring springs' rest length is lowered from the initial spacing towards ``bond_rest``,
+       so the ring contracts slowly; 3. division of every particle into two of radius
        ``r0`` (activating the preallocated slots); 4. growth to ``rp``; 5. free relaxation;
        6. the cell is set on the wall ``y = 0`` (a rigid translation until the lowest membrane
        particle touches it) and relaxes under the membrane adhesion (linear attraction
-       ``adhesion_k``, cut-off ``adhesion_cutoff``), which flattens its base.
+       ``adhesion_k``, cut-off ``adhesion_cutoff``), which flattens its base (with the defaults
+       a little: for seed 0, 4 membrane particles touch the wall over about 1 µm and 14 lie
+       within the cut-off).
 
     Deterministic: the same ``seed`` and ``config`` give the same cell bit for bit on the same
     machine and software. ``progress(stage, steps_done, steps_total)`` is called between chunks.

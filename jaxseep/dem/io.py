@@ -230,7 +230,7 @@ def _flatten(prefix: str, tree) -> dict:
     return {prefix + jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
 
 
-def _unflatten(prefix: str, arrays: dict, like, path):
+def _unflatten(prefix: str, arrays: dict, like, path, strict_dtype: bool = True):
     leaves, treedef = jax.tree_util.tree_flatten_with_path(like)
     out = []
     for p, leaf in leaves:
@@ -239,7 +239,7 @@ def _unflatten(prefix: str, arrays: dict, like, path):
             raise CheckpointError(f"{path}: missing array {key!r}")
         a = arrays[key]
         ref = np.asarray(leaf)
-        if a.shape != ref.shape or a.dtype != ref.dtype:
+        if a.shape != ref.shape or (strict_dtype and a.dtype != ref.dtype):
             raise CheckpointError(f"{path}: array {key!r} has shape {a.shape} {a.dtype}, this "
                                   f"run needs {ref.shape} {ref.dtype}")
         out.append(jax.numpy.asarray(a))
@@ -281,7 +281,8 @@ def load_cell(path, *, config=None, seed: Optional[int] = None):
     if cfg.digest() != meta["config"]:
         raise CheckpointError(f"{path}: the stored recipe does not match its digest")
     like, _ = _initial_state_like(cfg)
-    state = _unflatten("state", arrays, like, path)
+    # cells are stored in float64; without jax_enable_x64 they load as float32 (not bit exact)
+    state = _unflatten("state", arrays, like, path, strict_dtype=False)
     stages = {}
     for k, name in enumerate(meta["stages"]):
         xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
