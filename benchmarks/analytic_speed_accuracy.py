@@ -260,12 +260,14 @@ def _iterations_fn(law: str):
     return jax.jit(f)
 
 
-def accuracy(points, refs, grad_idx, grad_refs) -> dict:
-    """Public API ``analytic.max_seepage`` on all points, float64 and float32, vs the reference."""
+def accuracy(points, refs, grad_idx, grad_refs, smoke: bool = False) -> dict:
+    """Public API ``analytic.max_seepage`` on all points, float64 and float32, vs the reference.
+
+    ``smoke``: leave out the linear law by Newton (saves compilations in the test suite)."""
     import warnings
 
     jax, jnp, analytic, _, _ = _jax()
-    cases = [
+    cases = [("linear", "closed"), ("hertz", "newton")] if smoke else [
         ("linear", "closed"),
         ("linear", "newton"),
         ("hertz", "newton"),
@@ -333,7 +335,13 @@ def accuracy(points, refs, grad_idx, grad_refs) -> dict:
 
 
 def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
-    """Batch timings (``n`` = 1e6 points), all in this process, in interleaved rounds."""
+    """Batch timings (``n`` = 1e6 points), all in this process, in interleaved rounds.
+
+    ``n < 10_000`` is a smoke run (tests): only what the Pareto rows need, to save compilations.
+    The Hertz law uses ``method="newton"`` (what ``"auto"`` means for it), so that kernels compiled
+    for :func:`accuracy` are reused when the shapes agree.
+    """
+    smoke = n < 10_000
     import warnings
 
     jax, jnp, analytic, _, _ = _jax()
@@ -356,28 +364,31 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
 
     fns = {
         "closed_linear_f64": lambda: _value_fn("linear", "auto", True)(p64),
-        "hertz_newton_f64_easy_batch": lambda: _value_fn("hertz", "auto", True)(p_easy),
-        "hertz_newton_f64": lambda: _value_fn("hertz", "auto", True)(p64),
-        "closed_linear_f64_force_only": lambda: _value_fn("linear", "auto", False)(p64),
-        "hertz_newton_f64_force_only": lambda: _value_fn("hertz", "auto", False)(p64),
-        "hertz_newton_f64_grad": lambda: _grad_fn("hertz", "auto")(p64),
-        "closed_linear_f32": lambda: _value_fn("linear", "auto", True)(p32),
-        "hertz_newton_f32": lambda: _value_fn("hertz", "auto", True)(p32),
-        "hertz_newton_f32_grad": lambda: _grad_fn("hertz", "auto")(p32),
-        "linear_newton_f64": lambda: _value_fn("linear", "newton", True)(p64),
+        "hertz_newton_f64": lambda: _value_fn("hertz", "newton", True)(p64),
+        "hertz_newton_f64_grad": lambda: _grad_fn("hertz", "newton")(p64),
     }
+    if not smoke:
+        fns.update({
+            "closed_linear_f32": lambda: _value_fn("linear", "auto", True)(p32),
+            "hertz_newton_f32": lambda: _value_fn("hertz", "newton", True)(p32),
+            "hertz_newton_f32_grad": lambda: _grad_fn("hertz", "newton")(p32),
+            "hertz_newton_f64_easy_batch": lambda: _value_fn("hertz", "newton", True)(p_easy),
+            "closed_linear_f64_force_only": lambda: _value_fn("linear", "auto", False)(p64),
+            "hertz_newton_f64_force_only": lambda: _value_fn("hertz", "newton", False)(p64),
+            "linear_newton_f64": lambda: _value_fn("linear", "newton", True)(p64),
+        })
     if extended:
         fns.update({
-            "hertz_newton_f64_jvp": lambda: _jvp_fn("hertz", "auto")(p64, tangent),
+            "hertz_newton_f64_jvp": lambda: _jvp_fn("hertz", "newton")(p64, tangent),
             "closed_linear_f64_grad": lambda: _grad_fn("linear", "auto")(p64),
             "hertz_public_api_f64": public,
-            f"hertz_newton_f64_chunked{CHUNK}": lambda: _chunked_fn("hertz", "auto")(p64),
+            f"hertz_newton_f64_chunked{CHUNK}": lambda: _chunked_fn("hertz", "newton")(p64),
             f"closed_linear_f64_chunked{CHUNK}": lambda: _chunked_fn("linear", "auto")(p64),
         })
     fast = {key: 3 for key in fns if key.startswith("closed")}
     if extended:  # the chunked variant gives the same numbers
-        a = _chunked_fn("hertz", "auto")(p64).force
-        b = _value_fn("hertz", "auto", False)(p64)
+        a = _chunked_fn("hertz", "newton")(p64).force
+        b = _value_fn("hertz", "newton", False)(p64)
         chunk_diff = float(jnp.max(jnp.abs(a / b - 1)))
         assert chunk_diff < 1e-13, f"chunked solve differs by {chunk_diff:.1e}"
         log(f"  chunked vs one batch: max rel. difference {chunk_diff:.1e}")
@@ -385,7 +396,7 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
     for key, v in t.items():
         log(f"  speed {key:30s} min {v['min'] * 1e3:9.2f} ms  median {v['median'] * 1e3:9.2f} ms")
 
-    its32 = np.asarray(_iterations_fn("hertz")(p32))
+    its32 = its if smoke else np.asarray(_iterations_fn("hertz")(p32))
     # latency of one parameter set per call (what a Python loop over points would pay)
     p1 = analytic.Params(*(float(x[0]) for x in (pts["kmp"], pts["kmm"], pts["rm"], pts["rp"])))
 
@@ -393,14 +404,18 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
         return analytic.max_seepage(p1, "hertz")
 
     t["hertz_public_api_f64_one_point"] = timeit(public1, repeats=5, min_time=0.1)
-    t["hertz_kernel_f64_one_point"] = timeit(lambda: _value_fn("hertz", "auto", True)(p1), repeats=5, min_time=0.1)
-    for key in ("hertz_public_api_f64_one_point", "hertz_kernel_f64_one_point"):
+    if not smoke:
+        t["hertz_kernel_f64_one_point"] = timeit(lambda: _value_fn("hertz", "newton", True)(p1), repeats=5,
+                                                 min_time=0.1)
+    for key in [k for k in t if k.endswith("_one_point")]:
         log(f"  speed {key:30s} min {t[key]['min'] * 1e6:9.1f} µs  median {t[key]['median'] * 1e6:9.1f} µs")
 
     def ratio(a, b, stat="min"):
-        return t[a][stat] / t[b][stat]
+        return t[a][stat] / t[b][stat] if a in t and b in t else None
 
     def paired(a, b):  # median over rounds of the per-round ratio
+        if a not in t or b not in t:
+            return None
         return float(np.median(np.array(t[a]["samples"]) / np.array(t[b]["samples"])))
 
     ratios = {
@@ -426,6 +441,9 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
             f"hertz_newton_f64_chunked{CHUNK}", "hertz_newton_f64")
         ratios["hertz_chunked_over_closed_chunked"] = ratio(
             f"hertz_newton_f64_chunked{CHUNK}", f"closed_linear_f64_chunked{CHUNK}")
+    ratios = {key: v for key, v in ratios.items() if v is not None}
+    if "grad_over_value" not in ratios:  # smoke: no force-only timing
+        ratios["grad_over_value"] = ratio("hertz_newton_f64_grad", "hertz_newton_f64")
     iterations = {
         "f64": {
             "mean": float(its.mean()),
@@ -542,7 +560,12 @@ def pareto(points, refs, acc, spd, grid_sizes, n_grid, n_grid_big, n_scipy) -> l
     t = spd["times_s"]
     rows = []
 
+    def tmin(key):
+        return t[key]["min"] if key in t else None
+
     def add(label, family, law, dtype, kind, time_total, n_time, err, n_err, **extra):
+        if time_total is None:
+            return
         row = {
             "label": label,
             "family": family,
@@ -561,23 +584,24 @@ def pareto(points, refs, acc, spd, grid_sizes, n_grid, n_grid_big, n_scipy) -> l
     n_acc = acc["hertz_newton_float64"]["n_points"]
     ng = acc["hertz_newton_float64"]["grad_n_points"]
     add("jaxseep Hertz f64", "jaxseep", "hertz", "float64", "value",
-        t["hertz_newton_f64"]["min"], n1e6, acc["hertz_newton_float64"]["max_rel_err_force"], n_acc)
+        tmin("hertz_newton_f64"), n1e6, acc["hertz_newton_float64"]["max_rel_err_force"], n_acc)
     add("jaxseep Hertz f32", "jaxseep", "hertz", "float32", "value",
-        t["hertz_newton_f32"]["min"], n1e6, acc["hertz_newton_float32"]["max_rel_err_force"], n_acc)
+        tmin("hertz_newton_f32"), n1e6, acc["hertz_newton_float32"]["max_rel_err_force"], n_acc)
     add("jaxseep Hertz f64 grad", "jaxseep", "hertz", "float64", "gradient",
-        t["hertz_newton_f64_grad"]["min"], n1e6, acc["hertz_newton_float64"]["grad_max_abs_err_elasticity"], ng,
+        tmin("hertz_newton_f64_grad"), n1e6, acc["hertz_newton_float64"]["grad_max_abs_err_elasticity"], ng,
         error_measure="max abs error of d ln F / d ln theta, all four fields")
     add("jaxseep Hertz f32 grad", "jaxseep", "hertz", "float32", "gradient",
-        t["hertz_newton_f32_grad"]["min"], n1e6, acc["hertz_newton_float32"]["grad_max_abs_err_elasticity"], ng,
+        tmin("hertz_newton_f32_grad"), n1e6, acc["hertz_newton_float32"]["grad_max_abs_err_elasticity"], ng,
         error_measure="max abs error of d ln F / d ln theta, all four fields")
     add("jaxseep Hertz f64, 1 point per call", "jaxseep", "hertz", "float64", "value",
-        t["hertz_public_api_f64_one_point"]["min"], 1, acc["hertz_newton_float64"]["max_rel_err_force"], n_acc)
+        tmin("hertz_public_api_f64_one_point"), 1, acc["hertz_newton_float64"]["max_rel_err_force"], n_acc)
     add("closed form (linear) f64", "closed", "linear", "float64", "value",
-        t["closed_linear_f64"]["min"], n1e6, acc["linear_closed_float64"]["max_rel_err_force"], n_acc)
+        tmin("closed_linear_f64"), n1e6, acc["linear_closed_float64"]["max_rel_err_force"], n_acc)
     add("closed form (linear) f32", "closed", "linear", "float32", "value",
-        t["closed_linear_f32"]["min"], n1e6, acc["linear_closed_float32"]["max_rel_err_force"], n_acc)
-    add("jaxseep Newton (linear) f64", "jaxseep", "linear", "float64", "value",
-        t["linear_newton_f64"]["min"], n1e6, acc["linear_newton_float64"]["max_rel_err_force"], n_acc)
+        tmin("closed_linear_f32"), n1e6, acc["linear_closed_float32"]["max_rel_err_force"], n_acc)
+    if "linear_newton_float64" in acc:
+        add("jaxseep Newton (linear) f64", "jaxseep", "linear", "float64", "value",
+            tmin("linear_newton_f64"), n1e6, acc["linear_newton_float64"]["max_rel_err_force"], n_acc)
 
     kmp, kmm, rm, rp = (points[key] for key in ("kmp", "kmm", "rm", "rp"))
     ref = refs["hertz"]["force"]
@@ -692,7 +716,7 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
     selfcheck = linear_reference_selfcheck(points, refs["linear"], np.arange(points["kmp"].size))
     log(f"  reference: {t_ref:.1f} s; linear reference vs closed form in mpmath: {selfcheck:.1e}")
 
-    acc = accuracy(points, refs, grad_idx, grad_refs)
+    acc = accuracy(points, refs, grad_idx, grad_refs, smoke=n_speed < 10_000)
     spd = speed(n_speed, rounds, extended=not quick)
     grid_sizes = (100, 1000, 10_000, 100_000)
     rows = pareto(points, refs, acc, spd, grid_sizes,
@@ -742,6 +766,8 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
 
 
 def _fmt_t(sec):
+    if sec >= 1.0:
+        return f"{sec:.3g} s"
     if sec >= 1e-3:
         return f"{sec * 1e3:.3g} ms"
     if sec >= 1e-6:
@@ -786,16 +812,18 @@ def tables(data: dict) -> str:
     if "jvp_over_value" in ratios:
         out.append(f"| Hertz `jax.jvp`, all 4 tangents | {_fmt_t(t['hertz_newton_f64_jvp']['min'])} | "
                    f"{ratios['jvp_over_value']:.2f}x its value | |")
-    out += [
-        f"| Hertz, f32 | {_fmt_t(t['hertz_newton_f32']['min'])} | {ratios['f32_over_f64_hertz']:.2f}x f64 | |",
-        f"| linear law by Newton, f64 | {_fmt_t(t['linear_newton_f64']['min'])} | "
-        f"{ratios['linear_newton_over_closed']:.1f}x closed | |",
-        f"| Hertz on a batch of easy entries only (<= {its['easy_batch_max']} iterations) | "
-        f"{_fmt_t(t['hertz_newton_f64_easy_batch']['min'])} | {ratios['easy_batch_over_closed']:.1f}x closed"
-        + (f", {ratios['easy_batch_over_full_batch']:.2f}x the full batch" if "easy_batch_over_full_batch" in ratios else "")
-        + " | |",
-    ]
-    if "hertz_public_api_f64_one_point" in t:
+    if "hertz_newton_f32" in t:
+        out.append(f"| Hertz, f32 | {_fmt_t(t['hertz_newton_f32']['min'])} | {ratios['f32_over_f64_hertz']:.2f}x f64 | |")
+    if "linear_newton_f64" in t:
+        out.append(f"| linear law by Newton, f64 | {_fmt_t(t['linear_newton_f64']['min'])} | "
+                   f"{ratios['linear_newton_over_closed']:.1f}x closed | |")
+    if "hertz_newton_f64_easy_batch" in t:
+        out.append(
+            f"| Hertz on a batch of easy entries only (<= {its['easy_batch_max']} iterations) | "
+            f"{_fmt_t(t['hertz_newton_f64_easy_batch']['min'])} | {ratios['easy_batch_over_closed']:.1f}x closed"
+            + (f", {ratios['easy_batch_over_full_batch']:.2f}x the full batch" if "easy_batch_over_full_batch" in ratios else "")
+            + " | |")
+    if "hertz_kernel_f64_one_point" in t:
         out.append(f"| one parameter set per call: public API / jitted kernel | "
                    f"{_fmt_t(t['hertz_public_api_f64_one_point']['min'])} / "
                    f"{_fmt_t(t['hertz_kernel_f64_one_point']['min'])} | | |")

@@ -24,7 +24,8 @@ def bench():
 
 @pytest.mark.slow
 def test_analytic_suite_tiny(bench, tmp_path):
-    res = bench.run(quick=True, out_dir=tmp_path, n_acc=4, n_speed=512, n_grad=3, n_loop=3,
+    # n_speed = n_acc + 4 corners: the speed part reuses the kernels compiled for accuracy
+    res = bench.run(quick=True, out_dir=tmp_path, n_acc=4, n_speed=8, n_grad=3, n_loop=3,
                     processes=1, rounds=1)
     data = json.loads((tmp_path / "analytic_speed_accuracy.json").read_text())
     assert (tmp_path / "analytic_speed_accuracy.png").stat().st_size > 10_000
@@ -35,6 +36,7 @@ def test_analytic_suite_tiny(bench, tmp_path):
     labels = {r["label"] for r in res["pareto"]}
     assert {"jaxseep Hertz f64", "closed form (linear) f64", "NumPy grid 1e2"} <= labels
     assert all(r["seconds_per_solve"] > 0 for r in res["pareto"])
+    assert "| jaxseep Hertz f64 |" in bench.tables(data)
 
 
 def test_entry_point_lists_suites():
