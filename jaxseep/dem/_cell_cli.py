@@ -101,6 +101,8 @@ def _compress(args) -> int:
     seeds = _seeds(args)
     if args.checkpoint and len(seeds) > 1:
         raise ValueError("--checkpoint works with a single --seed")
+    if getattr(args, "grad", False) and len(seeds) > 1:
+        raise ValueError("--grad works with a single --seed")
     bar = _Progress(enabled=not args.quiet)
     results = []
     cells = []
@@ -137,6 +139,10 @@ def _compress(args) -> int:
                "stiffness_units": "nN/um^2", "seeds": seeds,
                "runs": [r.as_dict() for r in results]}
     out["law"] = args.law or config.law
+    if getattr(args, "grad", False):  # issue 6: the event-time proxy and its derivatives
+        from jaxseep.dem._proxies import cli_grad
+
+        out.update(cli_grad(cells[0], args))
     files = {}
     if args.out:
         files = _write_outputs(Path(args.out), results, cells, out, xyz=args.xyz)
@@ -160,6 +166,10 @@ def _compress(args) -> int:
               f"{out['n_held']} held, {out['n_seeped_before']} seeped before compression)")
     for k, v in files.items():
         print(f"wrote {k}: {v}")
+    if "eps_proxy" in out:
+        from jaxseep.dem._proxies import cli_grad_text
+
+        print(cli_grad_text(out))
     print(f"wall time {wall:.1f} s")
     return 0
 
@@ -297,6 +307,12 @@ def register(subparsers) -> None:
                    help="save the run after every chunk to this npz file")
     p.add_argument("--resume", action="store_true",
                    help="with --checkpoint: continue from it (same result as uninterrupted)")
+    p.add_argument("--grad", action="store_true",
+                   help="also the event-time proxy of ε* (eps_proxy) and its derivatives "
+                   "d_eps_proxy with respect to kmp, kmm, rm (forward mode through the scan)")
+    p.add_argument("--grad-window", type=int, default=2,
+                   help="with --grad: differentiate the last N chunks (of 250 steps) before "
+                   "the event (chunked truncation; 0: the whole run) (default 2)")
     _common(p)
     p.set_defaults(func=_compress)
     sub = p.add_subparsers(dest="cell_action", metavar="[init]",
