@@ -249,7 +249,7 @@ class ProxySetup:
 
 def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] = None,
                 plate_speed: float = 0.025, dt: Optional[float] = None, eps_max: float = 0.7,
-                relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 40,
+                relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 10,
                 proxy: Optional[ProxyConfig] = None, stop_early: bool = True) -> ProxySetup:
     """The setup of a proxy run of ``cell`` at ``kmp/kmm = kmp_ratio``: same protocol, arguments
     and defaults as :func:`jaxseep.dem.compress` (relaxation for ``relax_time`` at this kmp, then
@@ -506,8 +506,16 @@ def _compiled(static, kind, names, windowed):
                        outputs(values, params, state, values0, cut)[1])
     if kind == "forward":
         jac = jax.jacfwd(outputs, has_aux=True)
-    elif kind == "reverse":
-        jac = jax.jacrev(outputs, has_aux=True)
+    elif kind == "reverse":  # one backward pass: the event-time proxy only
+        def event(*a):
+            out, res = outputs(*a)
+            return out[0], res
+
+        grad = jax.grad(event, has_aux=True)
+
+        def jac(*a):
+            d, res = grad(*a)
+            return tuple(jnp.stack([v, jnp.full_like(v, jnp.nan)]) for v in d), res
     else:
         raise ValueError(f"mode: expected 'forward' or 'reverse', got {kind!r}")
 
@@ -560,7 +568,7 @@ def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], na
     names = tuple(base)
     dtype = setup.state.pos[0].dtype
     values = tuple(jnp.asarray(base[n], dtype) for n in names)
-    windowed = theta0 is not None
+    windowed = True  # one program for full (cut < 0) and windowed runs
     b0 = dict(base, **(theta0 or {}))
     values0 = tuple(jnp.asarray(b0[n], dtype) for n in names)
     for _ in range(6):
@@ -637,7 +645,8 @@ def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"),
     """The event-time and margin proxies of ``setup`` and their derivatives with respect to the
     parameters ``wrt`` (Params fields, ``rm``, ``rp``) at the setup's values (or ``theta``),
     through the whole relaxation + compression scan. ``mode``: ``"forward"`` (``jacfwd``, memory
-    flat in steps) or ``"reverse"`` (``jacrev`` through checkpointed chunks). ``clip``: bound the
+    flat in steps) or ``"reverse"`` (one backward pass through checkpointed chunks, for many
+    parameters; the event-time proxy only, ``d_eps_margin`` is NaN). ``clip``: bound the
     elasticities ``|d log ε / d log θ|`` at ``clip`` (a remedy for exploding gradients; the
     clipped names are reported). ``window``: differentiate only the last ``window`` chunks
     before the event (chunked truncation, see the module docstring): a first plain run finds the
@@ -678,3 +687,28 @@ def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"),
     return GradResult(eps_proxy=eps_e, d_eps_proxy=d_e, eps_margin=float(res.eps_margin),
                       d_eps_margin=d_m, eps_exact=float(res.eps_exact), values=values, mode=mode,
                       clipped=tuple(clipped), wall_time_s=_time.perf_counter() - t0, result=res)
+
+
+def cli_grad(cell, args) -> dict:
+    """The ``--grad`` part of ``jaxseep cell --json``: ``eps_proxy`` and ``d_eps_proxy`` (keyed
+    by kmp, kmm, rm; per nN/µm^2 and per µm), the margin proxy, the window and the cost."""
+    window = getattr(args, "grad_window", 2)
+    if window is not None and window < 0:
+        raise ValueError(f"--grad-window must be non-negative, got {window}")
+    setup = proxy_setup(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
+                        dt=args.dt, eps_max=args.eps_max)
+    g = eps_proxy_grad(setup, ("kmp", "kmm", "rm"), window=window or None)
+    out = g.as_dict()
+    out["grad_window"] = window or None
+    out["grad_units"] = {"kmp": "1/(nN/um^2)", "kmm": "1/(nN/um^2)", "rm": "1/um"}
+    return out
+
+
+def cli_grad_text(out: dict) -> str:
+    e = out["eps_proxy"]
+    if e is None:
+        return "event-time proxy: no crossing up to eps_max (no derivative)"
+    d = out["d_eps_proxy"]
+    return (f"event-time proxy ε ≈ {e:.4f}: dε/dkmp = {d['kmp']:.4g} per nN/µm^2, dε/dkmm = "
+            f"{d['kmm']:.4g} per nN/µm^2, dε/dRm = {d['rm']:.4g} per µm (window "
+            f"{out['grad_window']} chunks, {out['grad_wall_time_s']:.1f} s)")

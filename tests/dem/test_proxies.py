@@ -1,0 +1,144 @@
+"""ε* proxies and their gradients (issue 6) on the reduced cell, fast plate (few steps)."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxseep import analytic
+from jaxseep.dem import _proxies as P
+from jaxseep.dem._cell import CellConfig, load_cell, seepage_test
+
+RATIO = 0.0762
+KW = dict(plate_speed=0.25, eps_max=0.7)  # the CLI's protocol with a fast plate
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return load_cell(0, CellConfig.small())
+
+
+@pytest.fixture(scope="module")
+def setup(cell):
+    return P.proxy_setup(cell, RATIO, **KW)
+
+
+@pytest.fixture(scope="module")
+def base(setup):
+    return P.run_proxies(setup)
+
+
+@pytest.fixture(scope="module")
+def fwd(setup):
+    return P.eps_proxy_grad(setup, window=2)
+
+
+def _pushed_out(cell, depth):
+    """The cell with its cytoplasm particle nearest the membrane moved ``depth`` outside."""
+    st = cell.state
+    nm = cell.config.n_membrane
+    gap, yline, active = P.gap_signed_distances(st, nm)
+    y = np.where(np.asarray(active), np.asarray(yline), np.inf)
+    k = int(np.argmin(y))
+    g = int(gap[k])
+    x, yy = (np.array(a) for a in st.pos)
+    ex, ey = x[(g + 1) % nm] - x[g], yy[(g + 1) % nm] - yy[g]
+    n = np.array([-ey, ex]) / math.hypot(ex, ey)  # inward normal
+    shift = (y[k] + depth) * n
+    x[nm + k] -= shift[0]
+    yy[nm + k] -= shift[1]
+    return st.replace(pos=(jnp.asarray(x), jnp.asarray(yy))), nm
+
+
+def test_indicator_and_leak_tend_to_the_exact_test(cell):
+    nm = cell.config.n_membrane
+    inside = cell.state
+    g_in = [float(P.seepage_indicator(inside, nm, t)) for t in (0.05, 0.01, 0.001)]
+    ymin = float(seepage_test(inside, nm).distance)
+    assert g_in[0] < g_in[1] < g_in[2] <= ymin + 1e-9  # soft minimum: a lower bound -> min
+    assert g_in[2] > 0 and abs(g_in[2] - ymin) < 0.01
+    assert float(P.leak_proxy(inside, nm, 0.001)) < 1e-3
+    out, _ = _pushed_out(cell, 0.05)
+    test = seepage_test(out, nm)
+    assert bool(test.seeped) and int(test.n_outside) == 1
+    assert float(P.seepage_indicator(out, nm, 0.001)) < 0
+    assert abs(float(P.leak_proxy(out, nm, 0.001)) - 1.0) < 1e-3
+    assert float(P.leak_proxy(out, nm, 0.05)) > 0.5  # smooth: partial counts at T ~ depth
+
+
+def test_probe_max_seepage_is_the_analytic_force(setup):
+    nm = setup.n_membrane
+    f = np.asarray(P.probe_max_seepage(setup.params, setup.state, nm, setup.scene.law))
+    r = np.asarray(setup.state.radius)
+    ref = analytic.max_seepage(analytic.Params(float(setup.params.kmp), float(setup.params.kmm),
+                                               float(r[0]), float(r[nm]))).force
+    np.testing.assert_allclose(f[0], float(ref), rtol=1e-12)
+
+
+def test_event_proxy_brackets_the_exact_eps_star(setup, base, cell):
+    from jaxseep.dem._cell import compress
+
+    assert not bool(base.seeped_before) and int(base.flags) == 0
+    e, x = float(base.eps_event), float(base.eps_exact)
+    assert 0.1 < e <= x <= e + 2 * setup.eps_per_interval
+    ref = compress(cell, RATIO, **KW)
+    assert ref.status == "seeped" and abs(ref.eps_star - x) < 1e-9  # same protocol, same event
+    tr = base.trace
+    ran = int(base.intervals)
+    assert np.all(tr["indicator"][:ran][tr["eps"][:ran] < e - setup.eps_per_interval] > 0)
+    assert math.isfinite(float(base.margin_max)) and float(base.margin_max) > 0
+
+
+def test_windowed_forward_gradient_matches_finite_differences(setup, fwd):
+    assert fwd.d_eps_proxy["kmp"] > 0  # stiffer contacts hold longer
+    cut = fwd.values["cut"]
+    assert cut >= 0
+    pt = {k: fwd.values[k] for k in ("kmp", "kmm", "rm")}
+    for name in ("kmp", "rm"):
+        h = 1e-5 * pt[name]
+        hi = P.run_proxies(setup, dict(pt, **{name: pt[name] + h}), theta0=pt, cut=cut)
+        lo = P.run_proxies(setup, dict(pt, **{name: pt[name] - h}), theta0=pt, cut=cut)
+        fd = (float(hi.eps_event) - float(lo.eps_event)) / (2 * h)
+        assert fd == pytest.approx(fwd.d_eps_proxy[name], rel=0.05), name
+
+
+def test_reverse_mode_agrees_with_forward(setup, fwd):
+    rev = P.eps_proxy_grad(setup, window=2, mode="reverse")
+    assert rev.eps_proxy == pytest.approx(fwd.eps_proxy, rel=1e-12)
+    for k in ("kmp", "kmm", "rm"):
+        assert rev.d_eps_proxy[k] == pytest.approx(fwd.d_eps_proxy[k], rel=1e-6, abs=1e-9)
+
+
+def test_clip_and_inputs(setup, fwd):
+    import dataclasses
+
+    clipped = P.eps_proxy_grad(setup, window=2, clip=1e-3)
+    assert "kmp" in clipped.clipped
+    bound = 1e-3 * clipped.eps_proxy / clipped.values["kmp"]
+    assert clipped.d_eps_proxy["kmp"] == pytest.approx(bound)
+    with pytest.raises(ValueError, match="wrt"):
+        P.eps_proxy_grad(setup, wrt=("nope",))
+    with pytest.raises(ValueError, match="mode"):
+        P.eps_proxy_grad(setup, mode="sideways")
+    with pytest.raises(ValueError, match="temperature"):
+        P.ProxyConfig(temperature=0.0)
+    d = fwd.as_dict()
+    assert set(d["d_eps_proxy"]) == {"kmp", "kmm", "rm"}
+    assert dataclasses.is_dataclass(fwd)
+
+
+def test_cli_grad_json(capsys, fwd):
+    import json
+
+    from jaxseep.cli import main
+
+    assert main(["cell", "--small", "--kmp-ratio", str(RATIO), "--plate-speed", "0.25",
+                 "--grad", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "seeped" and out["eps_star"] == pytest.approx(out["eps_exact_same_run"])
+    assert out["eps_proxy"] == pytest.approx(fwd.eps_proxy, rel=1e-9)
+    assert set(out["d_eps_proxy"]) == {"kmp", "kmm", "rm"}
+    for k, v in out["d_eps_proxy"].items():
+        assert v == pytest.approx(fwd.d_eps_proxy[k], rel=1e-6)
+    assert main(["cell", "--small", "--seeds", "2", "--grad", "--json"]) == 2
