@@ -59,7 +59,10 @@ What it does not state is chosen here, documented in :class:`CellConfig`, and co
   makes the comparison across ratios a paired one (the same random packing at every kmp), so the
   trend ``ε*(kmp)`` is not buried under packing noise; a cell that leaks during that relaxation is
   reported as seeped *before* compression. A cell initialised at its own ratio is available too:
-  ``initialise_cell(seed, CellConfig(init_kmp_ratio=r))`` (on-disk cache).
+  ``initialise_cell(seed, CellConfig(init_kmp_ratio=r))`` (on-disk cache). Measured
+  (``benchmarks/cell_history.py``, seeds 0-3): the two choices give ensemble means of ``ε*``
+  0.159 / 0.163 at 0.0445, 0.507 / 0.483 at 0.0593 and 0.616 / 0.622 at 0.0762 (shared / own),
+  per-seed differences up to 0.065; none of the own-ratio cells leaked while initialised.
 
 The layout of the state: membrane particles ``0 .. n_membrane - 1`` (counter-clockwise ring),
 then ``2 n_cytoplasm`` cytoplasm slots, of which the second half is inactive until division
