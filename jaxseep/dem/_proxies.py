@@ -62,16 +62,19 @@ a ``lax.cond``.
 
 Exploding gradients. Through the whole run the derivative is a per-trajectory derivative of a
 jammed, contact-rich packing: the tangents grow along the run (rearrangements, the snap-through
-at the seepage), and the full-run derivative is real but rough: on the reduced cell at
-kmp/kmm = 0.0762 the full forward derivative d eps/d kmp is about -144 per nN/µm^2 while the
-proxy itself changes sign of slope on parameter steps of 1e-4 (measured in
-``benchmarks/proxies_stress.py``). Remedies shipped: ``window`` (chunked truncation): only the
-last ``window`` chunks before the event are differentiated — the run uses the base values
-``theta0`` up to compression chunk ``cut`` and ``theta`` after, so the windowed proxy is itself a
-function of ``theta`` (finite differences check its derivative exactly) and its derivative is
-the response of the crossing to the parameters given the state ``window`` chunks before it
-(biased, bounded: positive d eps/d kmp, as the ensemble trend); a larger ``temperature``
-(smooths the indicator, not the dynamics); ``clip`` bounds the reported elasticities.
+at the seepage), and the full-run derivative is real but rough. Measured: on the reduced cell at
+kmp/kmm = 0.0762 (fast plate) the full forward derivative d eps/d kmp is about -144 per
+nN/µm^2, and central differences of the proxy change sign between parameter steps of 1e-4 and
+1e-6; on the default cell (~45k steps) it is about +4.5e4. Remedy shipped: ``window`` (chunked
+truncation): only the last ``window`` chunks (of ``chunk_intervals * check_every`` steps) before
+the event are differentiated — a plain run with the base values ``theta0`` up to compression
+chunk ``cut`` gives a constant carry, from which the run continues with ``theta``. The windowed
+proxy is itself a function of ``theta`` (finite differences check its derivative exactly), its
+derivative is the response of the crossing to the parameters given the state ``window`` chunks
+before it (biased towards the short-time response, bounded; d eps/d kmp > 0 as the ensemble
+trend), and it costs a plain run plus a short differentiated one. A larger ``temperature``
+smooths the indicator (not the dynamics); ``clip`` bounds the reported elasticities. See
+``benchmarks/proxies_grad.py`` for the measurements.
 """
 
 from __future__ import annotations
@@ -377,30 +380,12 @@ def _advance_steps(static, params, state, nbrs, n):
     return state, nbrs, fl
 
 
-def _run(static, params0, state0, theta, theta0=None, cut=None):
-    """The proxy run. With ``theta0`` and ``cut`` (a traced chunk index): the run uses
-    ``theta0`` (the relaxation included) up to compression chunk ``cut`` and ``theta`` from
-    there on (the windowed proxy; ``cut < 0``: ``theta`` everywhere)."""
-    from jaxseep.dem._neighbors import build as build_neighbors
-
+def _relax(static, params, state, fmax):
+    """The relaxation at this kmp (plate at rest), then the start carry of the compression."""
     nm = static.n_membrane
-    cfg = static.proxy
-    params, state = apply_theta(params0, state0, nm, theta)
-    state_c_radius = state.radius
-    if theta0 is not None:
-        params_b, state_b = apply_theta(params0, state0, nm, theta0)
-        early = cut >= 0
-        params_r = jax.tree.map(lambda a, b: jnp.where(early, a, b), params_b, params)
-        state = jax.tree.map(lambda a, b: jnp.where(early, a, b), state_b, state)
-    else:
-        params_b, params_r, cut = params, params, jnp.asarray(-1)
-    params_c = params
     dtype = state.pos[0].dtype
-    fmax = probe_max_seepage(params, state, nm, static.scene.law)
-    state, nbrs = initialize(static.scene, params_r.replace(plate_speed=0.0), state)
-
-    # 1. relaxation at this kmp, plate at rest
-    relax_p = params_r.replace(plate_speed=jnp.zeros_like(params_r.plate_speed))
+    state, nbrs = initialize(static.scene, params.replace(plate_speed=0.0), state)
+    relax_p = params.replace(plate_speed=jnp.zeros_like(params.plate_speed))
 
     @jax.checkpoint
     def relax_interval(carry, _):
@@ -413,19 +398,22 @@ def _run(static, params0, state0, theta, theta0=None, cut=None):
         relax_interval, (state, nbrs, jnp.zeros((), jnp.int32), jnp.zeros((), bool)), None,
         length=static.n_relax)
     state = state.replace(time=jnp.zeros_like(state.time))
-    speed = jnp.asarray(static.plate_speed, dtype)
-    params_c = params_c.replace(plate_speed=speed)
-    params_b = params_b.replace(plate_speed=speed)
-    params = jax.tree.map(lambda a, b: jnp.where(cut > 0, a, b), params_b, params_c)
-    D = static.diameter
-
+    params = params.replace(plate_speed=jnp.asarray(static.plate_speed, dtype))
     g0, m0, _, _, _ = _observe(static, params, state, fmax)
     nan = jnp.asarray(jnp.nan, dtype)
-    zero = jnp.zeros((), dtype)
     false = jnp.zeros((), bool)
-    carry0 = dict(params=params, state=state, nbrs=nbrs, flags=flags,
-                  count=jnp.zeros((), jnp.int32), g=g0, m=m0, eps=zero, fe=false, eps_e=nan, fm=false, eps_m=nan, fx=false,
-                  eps_x=nan, mmax=m0, gmin=g0)
+    return dict(params=params, state=state, nbrs=nbrs, flags=flags, before=seeped_before,
+                count=jnp.zeros((), jnp.int32), g=g0, m=m0, eps=jnp.zeros((), dtype), fe=false,
+                eps_e=nan, fm=false, eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0)
+
+
+def _chunks(static, carry, fmax, lo, hi):
+    """Compression chunks ``lo <= k < hi`` (traced bounds; the others, and those after the
+    answer is known, are skipped by a ``lax.cond``). Returns ``(carry, trace)``."""
+    nm = static.n_membrane
+    cfg = static.proxy
+    D = static.diameter
+    dtype = carry["state"].pos[0].dtype
 
     def one_step(c, gap):
         """One engine step, then the indicator and the margin with the interval's gaps, and
@@ -450,8 +438,8 @@ def _run(static, params0, state0, theta, theta0=None, cut=None):
         ex = _exact(st, nm, active)
         leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / cfg.leak_temperature), 0.0))
         hit = ~c["fx"] & ex
-        c = dict(c, count=c["count"] + 1, fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"],
-                                                                           c["eps_x"]))
+        c = dict(c, count=c["count"] + 1, fx=c["fx"] | ex,
+                 eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
         return c, dict(eps=c["eps"], indicator=c["g"], margin=c["m"], leak=leak, exact=ex)
 
     def run_chunk(c):
@@ -464,46 +452,75 @@ def _run(static, params0, state0, theta, theta0=None, cut=None):
 
     chunk_fn = jax.checkpoint(run_chunk)
 
-    def switch(c):
-        """At chunk ``cut``: continue with ``theta`` (radii included: rebuild the table)."""
-        st = c["state"]
-        if "rm" in theta or "rp" in theta:
-            st = st.replace(radius=state_c_radius, radius_target=state_c_radius)
-        nb = build_neighbors(static.scene.neighbors, st)
-        nb = dataclasses.replace(nb, max_count=jnp.maximum(nb.max_count, c["nbrs"].max_count),
-                                 max_cell=jnp.maximum(nb.max_cell, c["nbrs"].max_cell),
-                                 overflow=nb.overflow | c["nbrs"].overflow)
-        return dict(c, params=params_c, state=st, nbrs=nb)
-
     def chunk(c, k):
-        if theta0 is not None:
-            c = jax.lax.cond(k == cut, switch, lambda c: c, c)
-        if not static.stop_early:
-            return chunk_fn(c)
-        done = (c["fe"] & c["fx"]) | (c["flags"] != 0) | seeped_before
-        return jax.lax.cond(done, skip_chunk, chunk_fn, c)
+        skip = (k < lo) | (k >= hi) | (c["flags"] != 0) | c["before"]
+        if static.stop_early:
+            skip = skip | (c["fe"] & c["fx"])
+        return jax.lax.cond(skip, skip_chunk, chunk_fn, c)
 
-    c, trace = jax.lax.scan(chunk, carry0, jnp.arange(static.n_chunks))
-    trace = {k: v.reshape(-1) for k, v in trace.items()}
+    carry, trace = jax.lax.scan(chunk, carry, jnp.arange(static.n_chunks))
+    return carry, {k: v.reshape(-1) for k, v in trace.items()}
+
+
+def _result(c, trace):
     nb = c["nbrs"]
     return ProxyResult(eps_event=c["eps_e"], eps_margin=c["eps_m"], eps_exact=c["eps_x"],
-                       seeped_before=seeped_before, margin_max=c["mmax"], indicator_min=c["gmin"],
+                       seeped_before=c["before"], margin_max=c["mmax"], indicator_min=c["gmin"],
                        flags=c["flags"], intervals=c["count"], max_count=nb.max_count,
                        max_cell=nb.max_cell, trace=trace)
 
 
+def _run_full(static, params0, state0, theta, hi):
+    """Relaxation and compression chunks ``[0, hi)`` with ``theta``: ``(result, carry)``."""
+    params, state = apply_theta(params0, state0, static.n_membrane, theta)
+    fmax = probe_max_seepage(params, state, static.n_membrane, static.scene.law)
+    carry = _relax(static, params, state, fmax)
+    carry, trace = _chunks(static, carry, fmax, 0, hi)
+    return _result(carry, trace), carry
+
+
+def _run_window(static, params0, state0, carry, theta, lo):
+    """The windowed proxy: from ``carry`` (the run with the base values up to chunk ``lo``,
+    a constant here) the compression continues with ``theta`` (radii included: the neighbour
+    table is rebuilt)."""
+    from jaxseep.dem._neighbors import build as build_neighbors
+
+    nm = static.n_membrane
+    params, state = apply_theta(params0, state0, nm, theta)
+    fmax = probe_max_seepage(params, state, nm, static.scene.law)
+    params = params.replace(plate_speed=carry["params"].plate_speed)
+    st = carry["state"]
+    if "rm" in theta or "rp" in theta:
+        st = st.replace(radius=state.radius, radius_target=state.radius)
+    nb = build_neighbors(static.scene.neighbors, st)
+    nb = dataclasses.replace(nb, max_count=jnp.maximum(nb.max_count, carry["nbrs"].max_count),
+                             max_cell=jnp.maximum(nb.max_cell, carry["nbrs"].max_cell),
+                             overflow=nb.overflow | carry["nbrs"].overflow)
+    c = dict(carry, params=params, state=st, nbrs=nb)
+    c, trace = _chunks(static, c, fmax, lo, static.n_chunks)
+    return _result(c, trace)
+
+
 @functools.lru_cache(maxsize=64)
 def _compiled(static, kind, names, windowed):
-    """One jitted program per (setup, mode, parameter names, windowed)."""
+    """One jitted program per (setup, mode, parameter names, full run or window).
 
-    def outputs(values, params, state, values0, cut):
-        theta0 = dict(zip(names, values0)) if windowed else None
-        res = _run(static, params, state, dict(zip(names, values)), theta0, cut)
-        return jnp.stack([res.eps_event, res.eps_margin]), res
+    Full: ``f(params, state, values, hi)``; window: ``f(params, state, carry, values, lo)``;
+    plain programs return the result (and, full, the carry), the others ``(result, jac)``."""
+
+    def outputs(values, params, state, extra, bound):
+        theta = dict(zip(names, values))
+        if windowed:
+            res = _run_window(static, params, state, extra, theta, bound)
+            aux = res
+        else:
+            res, carry = _run_full(static, params, state, theta, bound)
+            aux = (res, carry) if kind == "plain" else res
+        return jnp.stack([res.eps_event, res.eps_margin]), aux
 
     if kind == "plain":
-        return jax.jit(lambda params, state, values, values0, cut:
-                       outputs(values, params, state, values0, cut)[1])
+        return jax.jit(lambda params, state, extra, values, bound:
+                       outputs(values, params, state, extra, bound)[1])
     if kind == "forward":
         jac = jax.jacfwd(outputs, has_aux=True)
     elif kind == "reverse":  # one backward pass: the event-time proxy only
@@ -519,8 +536,8 @@ def _compiled(static, kind, names, windowed):
     else:
         raise ValueError(f"mode: expected 'forward' or 'reverse', got {kind!r}")
 
-    def f(params, state, values, values0, cut):
-        d, res = jac(values, params, state, values0, cut)  # d: tuple over names of (2,)
+    def f(params, state, extra, values, bound):
+        d, res = jac(values, params, state, extra, bound)  # d: tuple over names of (2,)
         return res, jnp.stack(d, axis=-1)  # (2, n_params)
 
     return jax.jit(f)
@@ -559,21 +576,39 @@ def _theta_values(setup: ProxySetup, names):
     return vals
 
 
-def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], names=None,
-             theta0: Optional[Dict[str, float]] = None, cut: int = -1):
+def _values(setup, theta, names):
     theta = dict(theta or {})
     names = tuple(names if names is not None else theta)
     base = dict(zip(names, _theta_values(setup, names)))
     base.update({k: float(v) for k, v in theta.items()})
-    names = tuple(base)
     dtype = setup.state.pos[0].dtype
-    values = tuple(jnp.asarray(base[n], dtype) for n in names)
-    windowed = True  # one program for full (cut < 0) and windowed runs
-    b0 = dict(base, **(theta0 or {}))
-    values0 = tuple(jnp.asarray(b0[n], dtype) for n in names)
+    return tuple(base), tuple(jnp.asarray(base[n], dtype) for n in base)
+
+
+def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], names=None,
+             theta0: Optional[Dict[str, float]] = None, cut: int = -1):
+    """Run (with overflow reruns). ``cut >= 0``: the windowed proxy, the base values
+    ``theta0`` (plain run) up to compression chunk ``cut``, ``theta`` from there on.
+    Returns ``(setup, names, out)``; ``out`` is the result (plain) or ``(result, jac)``."""
+    names, values = _values(setup, theta, names)
     for _ in range(6):
-        fn = _compiled(setup.static, kind, names, windowed)
-        out = fn(setup.params, setup.state, values, values0, jnp.asarray(cut, jnp.int32))
+        if cut < 0:
+            fn = _compiled(setup.static, kind, names, False)
+            out = fn(setup.params, setup.state, None, values, jnp.asarray(setup.n_chunks))
+            if kind == "plain":
+                out = out[0]
+        else:
+            _, values0 = _values(setup, dict(zip(names, (float(v) for v in values)),
+                                             **(theta0 or {})), names)
+            first = _compiled(setup.static, "plain", names, False)
+            res0, carry = first(setup.params, setup.state, None, values0, jnp.asarray(cut))
+            grown = _check(setup, res0)
+            if grown is not None:
+                setup = grown
+                continue
+            carry = jax.lax.stop_gradient(carry)
+            fn = _compiled(setup.static, kind, names, True)
+            out = fn(setup.params, setup.state, carry, values, jnp.asarray(cut))
         res = out if kind == "plain" else out[0]
         grown = _check(setup, res)
         if grown is None:
