@@ -351,23 +351,31 @@ def run(quick: bool = False) -> dict:
     # every contender compiled first, then timed in interleaved rounds (A B C A B C ...), so
     # that load from other processes on this shared machine biases none of them
     contenders = {}
-    for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
-        p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
-        s, nb = dem.initialize(scene, p, dem.cast_floats(state, dtype))
-        contenders[f"engine_{name}"] = (_chunk_call(scene, p, s, nb, n_steps),
-                                        lambda o, nb=nb: int(o[1].builds) - int(nb.builds))
-        dem.run(scene, p, s, n_steps, chunk_steps=n_steps)  # compiles the driver's helpers
-        contenders[f"engine_{name}_run"] = (
-            lambda p=p, s=s: dem.run(scene, p, s, n_steps, chunk_steps=n_steps).state.pos,
-            None)
+    default_skin = scene.neighbors.skin
+    tuned_skin = 0.3  # µm: for this packing the rows barely grow with the skin (K 9 -> 9)
+    results["skins_um"] = {"default": default_skin, "tuned": tuned_skin}
+    for skin_name, skin in (("", default_skin), ("_skin0.3", tuned_skin)):
+        sc = scene if not skin_name else scene.replace(
+            neighbors=dem.NeighborSpec.for_state(state, skin=skin))
+        for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
+            p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
+            s, nb = dem.initialize(sc, p, dem.cast_floats(state, dtype))
+            contenders[f"engine_{name}{skin_name}"] = (
+                _chunk_call(sc, p, s, nb, n_steps),
+                lambda o, nb=nb: int(o[1].builds) - int(nb.builds))
+            if not skin_name:
+                dem.run(sc, p, s, n_steps, chunk_steps=n_steps)  # compiles driver helpers
+                contenders[f"engine_{name}_run"] = (
+                    lambda p=p, s=s, sc=sc: dem.run(sc, p, s, n_steps,
+                                                    chunk_steps=n_steps).state.pos, None)
 
-    jmd = jax_md_program(state, pk, n_steps, skin=scene.neighbors.skin)
+    jmd = jax_md_program(state, pk, n_steps, skin=default_skin)
     if jmd is None:
         results["jax_md"] = "not installed (optional: set JAX_MD_PATH to an unpacked jax-md)"
         log("dem_speed: JAX-MD not found, skipped")
     else:
         program, (R, V, nbrs), shift = jmd
-        check = jax_md_program(state, pk, n_check, skin=scene.neighbors.skin)[0]
+        check = jax_md_program(state, pk, n_check, skin=default_skin)[0]
         Rc = np.asarray(check(R, V, nbrs)[0] + shift)
         dev_md = float(max(np.max(np.abs(Rc[:, a] - np.asarray(out.state.pos[a])))
                            for a in range(2)))
@@ -379,14 +387,15 @@ def run(quick: bool = False) -> dict:
                              "format": "OrderedSparse", "float": "float64",
                              "version": os.path.basename(dist[-1])[7:-10] if dist else "?",
                              "note": "jax_md.space + jax_md.partition only (cell-list "
-                                     "neighbour list); forces as described in "
-                                     "jax_md_program"}
+                                     "neighbour list, dr_threshold = the engine's skin); "
+                                     "forces as described in jax_md_program"}
         log(f"dem_speed: JAX-MD trajectory vs engine after {n_check} steps: {dev_md:.2e} µm")
-        for label, autodiff in (("hand_forces", False), ("energy_autodiff", True)):
-            prog, args, _ = jax_md_program(state, pk, n_steps, skin=scene.neighbors.skin,
-                                           autodiff=autodiff)
-            contenders[f"jax_md_{label}_float64"] = (
-                lambda prog=prog, args=args: prog(*args), None)
+        for skin_name, skin in (("", default_skin), ("_skin0.3", tuned_skin)):
+            for label, autodiff in (("hand_forces", False), ("energy_autodiff", True)):
+                prog, args, _ = jax_md_program(state, pk, n_steps, skin=skin,
+                                               autodiff=autodiff)
+                contenders[f"jax_md_{label}_float64{skin_name}"] = (
+                    lambda prog=prog, args=args: prog(*args), None)
 
     for fn, _ in contenders.values():
         jax.block_until_ready(fn())  # compile
