@@ -684,13 +684,19 @@ def plot(rows, path, mach_line):
 # --------------------------------------------------------------------------------------------
 
 
+def _primary(spd, key):
+    """The ratio the targets are checked on: the median over rounds of the per-round ratio (both
+    timed back to back), falling back to the ratio of the minima."""
+    return spd["ratios"].get(f"{key}_paired_median", spd["ratios"][key])
+
+
 def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=None, n_loop=None,
         processes=None, rounds=None) -> dict:
     """Run the suite; returns the result dict (also written as JSON + PNG).
 
     Sizes (full / quick): ``n_acc`` accuracy points 1000 / 80 (+4 corners), ``n_grad`` gradient
     reference points 120 / 12, ``n_speed`` batch 1e6 / 2.5e5, ``n_loop`` points for the scipy
-    loops and the 1e5-point grid 200 / 20, ``rounds`` of interleaved timing 7 / 3.
+    loops and the 1e5-point grid 200 / 20, ``rounds`` of interleaved timing 11 / 3.
     """
     t_start = time.perf_counter()
     mach = machine()  # at the start: the commit measured, not the one at the end
@@ -700,7 +706,7 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
     n_grad = min(n_acc + 4, n_grad if n_grad is not None else (12 if quick else 120))
     n_loop = n_loop if n_loop is not None else (20 if quick else 200)
     processes = processes if processes is not None else (1 if quick else min(2, os.cpu_count() or 1))
-    rounds = rounds if rounds is not None else (3 if quick else 7)
+    rounds = rounds if rounds is not None else (3 if quick else 11)
     log(f"analytic: {n_acc}+4 accuracy points, gradient on {n_grad}, speed batch {n_speed}, rounds {rounds}")
 
     points = sample_points(n_acc)
@@ -731,9 +737,10 @@ def run(quick: bool = False, *, out_dir=None, n_acc=None, n_speed=None, n_grad=N
         "f64_all_converged": all(v["n_unconverged"] == 0 for v in f64),
         "f32_all_finite": all(v["n_nonfinite"] == 0 for v in f32),
         "f32_max_rel_err_force<=1e-5": max(v["max_rel_err_force"] for v in f32) <= TARGETS["f32_max_rel_err"],
-        "hertz_batch_over_closed<=20": spd["ratios"]["hertz_over_closed"] <= TARGETS["hertz_over_closed"],
-        "hertz_batch_over_closed<=10 (goal)": spd["ratios"]["hertz_over_closed"] <= TARGETS["hertz_over_closed_goal"],
-        "grad_over_value<=3": spd["ratios"]["grad_over_value"] <= TARGETS["grad_over_value"],
+        # ratios of the per-round times (paired median): robust against a lucky minimum of one side
+        "hertz_batch_over_closed<=20": _primary(spd, "hertz_over_closed") <= TARGETS["hertz_over_closed"],
+        "hertz_batch_over_closed<=10 (goal)": _primary(spd, "hertz_over_closed") <= TARGETS["hertz_over_closed_goal"],
+        "grad_over_value<=3": _primary(spd, "grad_over_value") <= TARGETS["grad_over_value"],
     }
     for key, ok in checks.items():
         log(f"  target {key:36s} {'PASS' if ok else 'MISS'}")
@@ -797,17 +804,19 @@ def tables(data: dict) -> str:
     n = spd["n"]
     out += [
         "",
-        f"**Speed**, one jitted call on {n:,} parameter sets (min of {spd['rounds']} interleaved rounds; median in brackets):",
+        f"**Speed**, one jitted call on {n:,} parameter sets (min of {spd['rounds']} interleaved rounds, median in "
+        "brackets; ratios in bold: median over rounds of the per-round ratio):",
         "",
         "| what | time | ratio | target |",
         "|---|---|---|---|",
         f"| linear closed form, f64 (all outputs) | {_fmt_t(t['closed_linear_f64']['min'])} "
         f"({_fmt_t(t['closed_linear_f64']['median'])}) | 1 | |",
         f"| Hertz, safeguarded Newton, f64 (all outputs) | {_fmt_t(t['hertz_newton_f64']['min'])} "
-        f"({_fmt_t(t['hertz_newton_f64']['median'])}) | {ratios['hertz_over_closed']:.1f}x closed "
-        f"(paired median {ratios['hertz_over_closed_paired_median']:.1f}x) | <= 20x (goal 10x) |",
+        f"({_fmt_t(t['hertz_newton_f64']['median'])}) | **{ratios['hertz_over_closed_paired_median']:.1f}x** closed "
+        f"(paired median; ratio of minima {ratios['hertz_over_closed']:.1f}x) | <= 20x (goal 10x) |",
         f"| Hertz gradient, all 4 fields (`jax.grad` of the summed force) | {_fmt_t(t['hertz_newton_f64_grad']['min'])} | "
-        f"{ratios['grad_over_value']:.2f}x its value | <= 3x |",
+        f"**{ratios.get('grad_over_value_paired_median', ratios['grad_over_value']):.2f}x** its value "
+        f"(ratio of minima {ratios['grad_over_value']:.2f}x) | <= 3x |",
     ]
     if "jvp_over_value" in ratios:
         out.append(f"| Hertz `jax.jvp`, all 4 tangents | {_fmt_t(t['hertz_newton_f64_jvp']['min'])} | "
