@@ -1,4 +1,14 @@
-"""``jaxseep calibrate``: the parameter value that gives a target (optax, exact gradients)."""
+"""``jaxseep calibrate``: the parameter value that gives a target (optax, exact gradients).
+
+Two modes, exactly one of them per call:
+
+- ``--target-force F`` (analytic, SPEC §1): the value of ``--param`` for which max Fseep = F,
+  from ``--kmp --kmm --rm --rp`` (the value given for ``--param`` is the start);
+- ``--target-eps E`` (DEM, SPEC §2): the value of ``--param`` (kmp or kmm, in nN/µm^2) for which
+  the default cell (``--seed``, ``--small``) first seeps at ε = E, by gradient steps on the
+  event-time proxy (:func:`jaxseep.calibrate.calibrate_eps_star`), verified with the exact
+  detector.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +16,13 @@ from jaxseep.cli import positive_float, print_json
 
 
 def _calibrate(args) -> int:
+    if (args.target_force is None) == (args.target_eps is None):
+        raise ValueError("give exactly one of --target-force (analytic) and --target-eps (DEM)")
+    if args.target_eps is not None:
+        return _calibrate_eps(args)
+    missing = [n for n in ("kmp", "kmm", "rm", "rp") if getattr(args, n) is None]
+    if missing:
+        raise ValueError("--target-force needs " + ", ".join(f"--{n}" for n in missing))
     from jaxseep import analytic
     from jaxseep.analytic._cli import params_from_args
     from jaxseep.calibrate import calibrate_max_seepage
@@ -36,19 +53,80 @@ def _calibrate(args) -> int:
     return 0
 
 
+def _calibrate_eps(args) -> int:
+    from jaxseep.calibrate import calibrate_eps_star
+    from jaxseep.dem._cell import CellConfig, load_cell
+
+    if args.param not in ("kmp", "kmm"):
+        raise ValueError(f"--target-eps calibrates kmp or kmm, not {args.param}")
+    if not args.target_eps < 0.95:
+        raise ValueError(f"--target-eps must lie in (0, 0.95), got {args.target_eps}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    config = CellConfig.small() if args.small else CellConfig()
+    cell = load_cell(args.seed, config)
+    kw = {"plate_speed": args.plate_speed}
+    if args.dt is not None:
+        kw["dt"] = args.dt
+    r = calibrate_eps_star(args.target_eps, args.param, cell=cell, kmp_ratio=args.kmp_ratio,
+                           window=args.window, tol=args.tol, max_steps=args.max_steps, **kw)
+    out = dict(r.as_dict(), seed=args.seed, small=bool(args.small),
+               units={"kmp": "nN/um^2", "kmm": "nN/um^2"}[args.param],
+               plate_speed=args.plate_speed)
+    if args.json:
+        print_json(out)
+        return 0
+    exact = "none up to eps_max" if r.eps_star is None else f"{r.eps_star:.4f}"
+    print(f"{r.param} = {r.value:.6g} nN/µm^2 (kmp/kmm = {r.kmp_ratio:.5g}): event-time proxy "
+          f"ε = {r.eps_proxy:.4f}, exact ε* = {exact} (target {r.target_eps:.4f}); "
+          f"{r.steps} optimizer steps, {r.evaluations} proxy runs, {r.wall_time_s:.1f} s")
+    return 0
+
+
 def register(subparsers) -> None:
-    from jaxseep.analytic._cli import add_params_arguments
+    from jaxseep.analytic._cli import _pore_count
 
     p = subparsers.add_parser(
         "calibrate",
-        help="find the parameter value that gives a target max seepage force",
-        description="Gradient-based calibration (optax L-BFGS on exact derivatives): the value "
-        "of --param for which max Fseep equals --target-force, the other parameters fixed. The "
-        "value given for --param is the starting point.",
+        help="find the parameter value that gives a target max seepage force or ε*",
+        description="Gradient-based calibration (optax). --target-force: the value of --param "
+        "for which max Fseep equals the target (L-BFGS on exact derivatives), the other "
+        "parameters fixed; the value given for --param is the starting point. --target-eps: "
+        "the kmp (or kmm) for which the default cell first seeps at that ε (Gauss-Newton steps "
+        "on the event-time proxy, verified with the exact detector).",
     )
-    p.add_argument("--target-force", type=positive_float("target-force"), required=True,
-                   help="the max seepage force to reach, in the units of the inputs")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--target-force", type=positive_float("target-force"), default=None,
+                        help="the max seepage force to reach, in the units of the inputs")
+    target.add_argument("--target-eps", type=positive_float("target-eps"), default=None,
+                        help="DEM: the ε at which the default cell should first seep")
     p.add_argument("--param", default="kmp", choices=("kmp", "kmm", "rm", "rp"),
-                   help="the parameter to calibrate (default kmp)")
-    add_params_arguments(p)
+                   help="the parameter to calibrate (default kmp; --target-eps: kmp or kmm)")
+    p.add_argument("--kmp", type=positive_float("kmp"), default=None,
+                   help="probe-membrane contact stiffness [force/length^2], e.g. 1e5 (N/m^2)")
+    p.add_argument("--kmm", type=positive_float("kmm"), default=None,
+                   help="membrane tensile stiffness [force/length^2], e.g. 1e5 (N/m^2)")
+    p.add_argument("--rm", type=positive_float("rm"), default=None,
+                   help="membrane particle radius [length], e.g. 1e-6 (m)")
+    p.add_argument("--rp", type=positive_float("rp"), default=None,
+                   help="probe particle radius [length], e.g. 1e-6 (m)")
+    p.add_argument("--law", default="linear", choices=("linear", "hertz"),
+                   help="contact law: linear (15) or hertz (17) (default: linear)")
+    p.add_argument("--pore", type=_pore_count, default=2,
+                   help="membrane particles around the gap: 2 = the paper's 2D problem, "
+                   "n >= 3 = a 3D pore (default: 2)")
+    dem = p.add_argument_group("DEM (--target-eps)")
+    dem.add_argument("--kmp-ratio", type=positive_float("kmp-ratio"), default=None,
+                     help="starting kmp/kmm (default 0.0762)")
+    dem.add_argument("--seed", type=int, default=0, help="packing seed (default 0)")
+    dem.add_argument("--small", action="store_true", help="the reduced cell")
+    dem.add_argument("--plate-speed", type=positive_float("plate-speed"), default=0.025,
+                     help="plate speed [µm/s] (default 0.025)")
+    dem.add_argument("--dt", type=positive_float("dt"), default=None, help="time step [s]")
+    dem.add_argument("--window", type=int, default=2,
+                     help="chunks (of 250 steps) differentiated before the event (default 2)")
+    dem.add_argument("--tol", type=positive_float("tol"), default=0.01,
+                     help="stop when the proxy is within this of the target (default 0.01)")
+    dem.add_argument("--max-steps", type=int, default=10, help="optimizer steps (default 10)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_calibrate)

@@ -26,7 +26,7 @@ import optax
 from jaxseep import analytic
 from jaxseep.analytic._params import check_law
 
-__all__ = ["FitResult", "fit", "calibrate_max_seepage"]
+__all__ = ["FitResult", "fit", "calibrate_max_seepage", "EpsCalibration", "calibrate_eps_star"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,3 +134,150 @@ def calibrate_max_seepage(params: analytic.Params, target_force: float, param: s
 
     result = fit(loss, {param: base[param]}, max_steps=max_steps)
     return result
+
+
+# ---------------------------------------------------------------------------------------------
+# DEM calibration: the value of a parameter for which the cell first seeps at a target ε
+
+
+@dataclasses.dataclass(frozen=True)
+class EpsCalibration:
+    """:func:`calibrate_eps_star`: ``param``, its fitted ``value`` (nN/µm^2 for stiffnesses, µm
+    for radii), ``kmp_ratio`` there, ``eps_star`` (the exact detector's ε* of a full
+    :func:`jaxseep.dem.compress` at that value: the verification), ``eps_proxy`` (the event-time
+    proxy there), ``target_eps``, optimiser ``steps``, ``evaluations`` (proxy runs),
+    ``converged``, ``history`` (loss per step), ``trace`` (value, proxy, derivative of each
+    evaluation), ``wall_time_s``."""
+
+    param: str
+    value: float
+    kmp_ratio: float
+    eps_star: Optional[float]
+    eps_proxy: float
+    target_eps: float
+    steps: int
+    evaluations: int
+    converged: bool
+    status: str
+    history: List[float]
+    trace: List[dict]
+    wall_time_s: float
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in ("param", "value", "kmp_ratio", "eps_star",
+                                              "eps_proxy", "target_eps", "steps",
+                                              "evaluations", "converged", "status",
+                                              "wall_time_s")} | {"history": self.history,
+                                                                 "trace": self.trace}
+
+
+_EPS_PARAMS = ("kmp", "kmm", "rm", "k_cytoplasm")
+
+
+def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_ratio=None,
+                       window: int = 2, tol: float = 0.01, max_steps: int = 10,
+                       optimizer: Optional[optax.GradientTransformation] = None,
+                       learning_rate: float = 0.8, slope_range=(0.1, 2.0),
+                       verify: bool = True, **setup_kw) -> EpsCalibration:
+    """The value of ``param`` (``kmp`` by default; ``kmm``, ``rm``, ``k_cytoplasm``) for which
+    ``cell`` (default: the default cell of seed 0) first seeps at ``ε = target_eps``, the others
+    fixed, by :func:`fit` on ``(eps_proxy - target)^2`` with the event-time proxy and its
+    windowed forward-mode derivative (:func:`jaxseep.dem.eps_proxy_grad`), then verified with the
+    exact detector (:func:`jaxseep.dem.compress` at the fitted value; ``verify=False`` skips it).
+
+    The proxy is evaluated outside ``jit`` (``jax.pure_callback``). On one trajectory ``ε`` is a
+    rough function of the parameters (the packing is chaotic: relative changes of 1e-7 in kmp
+    move the proxy by ~1e-3, and L-BFGS's line search thrashes on it: measured), so the loss is
+    the Gauss-Newton form ``0.5 ((ε - target) / s)^2`` with ``s`` the windowed elasticity
+    ``dε/dlog θ`` clipped to ``slope_range`` (sign: the trend's) and held constant: its gradient
+    is the Newton step, taken by ``optax.sgd(learning_rate)`` (any optax ``optimizer`` may be
+    given). The result is the best evaluation. ``kmp_ratio``: the start
+    (default: the cell's 0.0762 for ``kmp``). A run that holds to ``eps_max`` (or seeps before
+    the compression) counts as ``ε = eps_max`` (or 0) with the derivative of the last run that
+    crossed. ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``dt``,
+    ``check_every``, ...). ``tol``: stop when ``|eps_proxy - target| <= tol``.
+    """
+    from jaxseep.dem import _proxies as P
+    from jaxseep.dem._cell import compress, load_cell
+
+    if not (isinstance(target_eps, (int, float)) and 0 < target_eps < 0.95):
+        raise ValueError(f"target_eps: must lie in (0, 0.95), got {target_eps!r}")
+    if param not in _EPS_PARAMS:
+        raise ValueError(f"param: must be one of {_EPS_PARAMS}, got {param!r}")
+    t0 = time.perf_counter()
+    cell = load_cell(0) if cell is None else cell
+    ratio0 = 0.0762 if kmp_ratio is None else float(kmp_ratio)
+    eps_max = setup_kw.pop("eps_max", min(0.95, target_eps + 0.25))
+    setup = P.proxy_setup(cell, ratio0, eps_max=eps_max, **setup_kw)
+    start = P._theta_values(setup, (param,))[0]
+    kmm = float(setup.params.kmm)
+    trace: List[dict] = []
+    last_slope = [None]  # d eps / d log(value) of the last run that crossed
+
+    def evaluate(z):
+        value = float(np.exp(z))
+        g = P.eps_proxy_grad(setup, (param,), theta={param: value}, window=window)
+        eps = g.eps_proxy
+        slope = g.d_eps_proxy[param] * value
+        note = "crossed"
+        if bool(g.result.seeped_before):
+            eps, note = 0.0, "seeped_before_compression"
+            slope = last_slope[0]
+        elif not math.isfinite(eps):
+            eps, note = float(eps_max), "held"
+            slope = last_slope[0]
+        else:
+            last_slope[0] = slope
+        if slope is None or not math.isfinite(slope):
+            slope = 0.5 if param in ("kmp", "rm") else -0.5  # the sign of the trend only
+        trace.append({"value": value, "eps_proxy": eps, "d_eps_dlog": slope, "run": note})
+        return np.asarray(eps, float), np.asarray(slope, float)
+
+    sign = 1.0 if param in ("kmp", "rm") else -1.0
+    lo, hi = slope_range
+
+    def evaluate_clipped(z):
+        e, sl = evaluate(z)
+        return e, np.asarray(sign * np.clip(sign * sl, lo, hi), float)
+
+    def eps_and_slope(z):
+        shape = (jax.ShapeDtypeStruct((), z.dtype),) * 2
+        return jax.pure_callback(evaluate_clipped, shape, z)
+
+    def loss(values):
+        # Gauss-Newton in log space: the gradient of this loss is (eps - target) / slope, the
+        # Newton step of eps(z) = target (slope: the clipped elasticity, held constant)
+        z = jnp.log(values[param])
+        e, sl = eps_and_slope(jax.lax.stop_gradient(z))
+        e = e + sl * (z - jax.lax.stop_gradient(z))  # value e, derivative sl
+        return 0.5 * ((e - target_eps) / jax.lax.stop_gradient(sl)) ** 2
+
+    opt = optimizer if optimizer is not None else optax.sgd(learning_rate)
+    result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
+                 loss_tol=0.5 * (tol / hi) ** 2, step_tol=1e-6)
+    crossed = [t for t in trace if t["run"] == "crossed"]
+    if crossed:  # the best evaluation (the objective is noisy at small scales)
+        best = min(crossed, key=lambda t: abs(t["eps_proxy"] - target_eps))
+        result = dataclasses.replace(result, values={param: best["value"]})
+    value = result.values[param]
+    final = P.eps_proxy_grad(setup, (param,), theta={param: value}, window=window)
+    ratio = (value if param == "kmp" else float(setup.params.kmp)) / (
+        value if param == "kmm" else kmm)
+    eps_star, status = None, "not verified"
+    if verify:
+        kw = {k: v for k, v in setup_kw.items() if k in ("plate_speed", "dt", "check_every",
+                                                        "relax_time", "law")}
+        target_cell = cell
+        if param in ("rm", "k_cytoplasm"):
+            raise ValueError(f"verify: the exact check supports kmp and kmm, not {param}; "
+                             "pass verify=False")
+        if param == "kmm":
+            target_cell = dataclasses.replace(cell, config=cell.config.replace(kmm=value))
+            ratio = float(setup.params.kmp) / value
+        ref = compress(target_cell, ratio, eps_max=eps_max, **kw)
+        eps_star, status = ref.eps_star, ref.status
+    return EpsCalibration(param=param, value=value, kmp_ratio=ratio, eps_star=eps_star,
+                          eps_proxy=final.eps_proxy, target_eps=float(target_eps),
+                          steps=result.steps, evaluations=len(trace), converged=result.converged,
+                          status=status, history=result.history, trace=trace,
+                          wall_time_s=time.perf_counter() - t0)
