@@ -60,3 +60,9 @@ __all__ += [
 from jaxseep.dem._cell import CompressionStart, compress_scan, compression_start  # noqa: E402
 
 __all__ += ["CompressionStart", "compression_start", "compress_scan"]
+
+# 3D pores (issue 8): a probe through a ring of n membrane particles
+from jaxseep.dem._pore import PoreHeldOrSeeped, pore_scene, pore_seepage  # noqa: E402
+from jaxseep.dem._protocols import bracket_seepage_force  # noqa: E402
+
+__all__ += ["pore_scene", "pore_seepage", "PoreHeldOrSeeped", "bracket_seepage_force"]

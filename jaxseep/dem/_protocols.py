@@ -33,7 +33,7 @@ from jaxseep.dem.scenes import three_particle
 import jax
 import jax.numpy as jnp
 
-__all__ = ["SeepageMeasurement", "three_particle_seepage"]
+__all__ = ["SeepageMeasurement", "bracket_seepage_force", "three_particle_seepage"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +65,64 @@ def _geometry(state, rm, rp):
     return Y, float(rm + rp - dist), float(a_mm)
 
 
+def bracket_seepage_force(scene, params, state, *, until, seeped, start_load: float, rtol: float,
+                          points: int, max_steps: int, chunk_steps: int,
+                          progress: Optional[Callable[[str], None]] = None,
+                          force_unit: float = 1.0, name: str = "seepage"):
+    """Staircase, then multisection, of the constant load on a probe (see the module docstring).
+
+    ``until(state, params)`` stops a hold (held or seeped, traced); ``seeped(state)`` says, on the
+    host, whether a finished hold seeped. Loads are ``params.load0``; ``start_load`` the first
+    step of the staircase. Returns ``(lo, hi, held_state, steps, holds)``: the largest held and
+    smallest seeped loads (``hi - lo <= rtol hi``), the equilibrium held at ``lo``, the time steps
+    advanced (a batched hold counts once) and the number of loads simulated.
+    """
+    steps = 0
+    holds = 0
+
+    def hold(params_, state_, batched=False):
+        nonlocal steps, holds
+        res = run(scene, params_, state_, max_steps, until=until, chunk_steps=chunk_steps,
+                  batched=batched, check_dt=not batched)
+        steps += res.steps
+        holds += int(np.size(res.done))
+        if not bool(np.all(res.done)):
+            raise SimulationError(f"{name} hold undecided after {max_steps} steps "
+                                  "(neither in equilibrium nor seeped); raise max_steps")
+        return res.state, seeped(res.state)
+
+    # 1. staircase: loads F0 * 2^k, each from the previous equilibrium
+    f = start_load
+    lo, held_state = 0.0, state
+    while True:
+        new_state, did_seep = hold(params.replace(load0=f), held_state)
+        if bool(did_seep):
+            hi = f
+            break
+        lo, held_state = f, new_state
+        f *= 2.0
+        if progress:
+            progress(f"held {lo * force_unit:.6g}")
+        if holds > 200:
+            raise SimulationError(f"{name} staircase: no seepage up to load "
+                                  f"{lo * force_unit:.6g}; check the parameters")
+    # 2. multisection from the last held equilibrium
+    while hi - lo > rtol * hi:
+        loads = lo + (hi - lo) * np.arange(1, points + 1) / (points + 1)
+        batch_params = broadcast_tree(params, points).replace(load0=jnp.asarray(loads))
+        batch_state = broadcast_tree(held_state, points)
+        out_state, did_seep = hold(batch_params, batch_state, batched=True)
+        first_seeped = int(np.argmax(did_seep)) if did_seep.any() else points
+        if first_seeped < points:
+            hi = float(loads[first_seeped])
+        if first_seeped > 0:
+            lo = float(loads[first_seeped - 1])
+            held_state = jax.tree.map(lambda leaf: leaf[first_seeped - 1], out_state)
+        if progress:
+            progress(f"bracket [{lo * force_unit:.6g}, {hi * force_unit:.6g}]")
+    return lo, hi, held_state, steps, holds
+
+
 def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3,
                            points: int = 15, max_steps: int = 400_000, chunk_steps: int = 2000,
                            progress: Optional[Callable[[str], None]] = None
@@ -93,51 +151,12 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
     kmp, kmm, rm, rp = float(kmp), float(kmm), float(rm), float(rp)
     f_unit = kmm * rm * rm
     scene, params, state = three_particle(kmp / kmm, 1.0, 1.0, rp / rm, law)
-    until = HeldOrSeeped(rtol=rtol / 10.0)
-    steps = 0
-    holds = 0
-
-    def hold(params_, state_, batched=False):
-        nonlocal steps, holds
-        res = run(scene, params_, state_, max_steps, until=until, chunk_steps=chunk_steps,
-                  batched=batched, check_dt=not batched)
-        steps += res.steps
-        holds += int(np.size(res.done))
-        if not bool(np.all(res.done)):
-            raise SimulationError(f"three-particle hold undecided after {max_steps} steps "
-                                  "(neither in equilibrium nor seeped); raise max_steps")
-        seeped = np.asarray(gap_signed_distance(res.state.pos, 0, 1, 2)) <= 0.0
-        return res.state, seeped
-
-    # 1. staircase: loads F0 * 2^k, each from the previous equilibrium
-    f = 1e-3 * min(kmp / kmm, 1.0) * min(1.0, rp / rm) ** 2
-    lo, held_state = 0.0, state
-    while True:
-        new_state, seeped = hold(params.replace(load0=f), held_state)
-        if bool(seeped):
-            hi = f
-            break
-        lo, held_state = f, new_state
-        f *= 2.0
-        if progress:
-            progress(f"held {lo * f_unit:.6g}")
-        if holds > 200:
-            raise SimulationError("three-particle staircase: no seepage up to load "
-                                  f"{lo * f_unit:.6g}; check the parameters")
-    # 2. multisection from the last held equilibrium
-    while hi - lo > rtol * hi:
-        loads = lo + (hi - lo) * np.arange(1, points + 1) / (points + 1)
-        batch_params = broadcast_tree(params, points).replace(load0=jnp.asarray(loads))
-        batch_state = broadcast_tree(held_state, points)
-        out_state, seeped = hold(batch_params, batch_state, batched=True)
-        first_seeped = int(np.argmax(seeped)) if seeped.any() else points
-        if first_seeped < points:
-            hi = float(loads[first_seeped])
-        if first_seeped > 0:
-            lo = float(loads[first_seeped - 1])
-            held_state = jax.tree.map(lambda leaf: leaf[first_seeped - 1], out_state)
-        if progress:
-            progress(f"bracket [{lo * f_unit:.6g}, {hi * f_unit:.6g}]")
+    start = 1e-3 * min(kmp / kmm, 1.0) * min(1.0, rp / rm) ** 2
+    lo, hi, held_state, steps, holds = bracket_seepage_force(
+        scene, params, state, until=HeldOrSeeped(rtol=rtol / 10.0),
+        seeped=lambda s: np.asarray(gap_signed_distance(s.pos, 0, 1, 2)) <= 0.0,
+        start_load=start, rtol=rtol, points=points, max_steps=max_steps,
+        chunk_steps=chunk_steps, progress=progress, force_unit=f_unit, name="three-particle")
     Y, a_mp, a_mm = _geometry(held_state, 1.0, rp / rm)
     return SeepageMeasurement(force=0.5 * (lo + hi) * f_unit, force_held=lo * f_unit,
                               force_seeped=hi * f_unit, y=Y * rm, a_mp=a_mp * rm,
