@@ -21,7 +21,6 @@ import jax.numpy as jnp
 import numpy as np
 
 MAX_ITER = 100
-UNROLLED = 6
 
 
 def _float0_like(x):
@@ -68,11 +67,6 @@ def _solve(residual, bracket, theta):
 
     done0 = ~sign_ok  # nothing to iterate on without a valid bracket
     state = (x0, lo, hi, done0, jnp.zeros(x0.shape, jnp.int32))
-    # The first steps are unrolled: XLA fuses them into one pass over the batch, which is ~3x
-    # cheaper per step than a while-loop iteration; the loop then finishes the stragglers (and
-    # runs zero times when every entry has converged).
-    for _ in range(UNROLLED):
-        state = body(state)
     x, lo, hi, done, it = jax.lax.while_loop(cond, body, state)
     converged = done & sign_ok & jnp.isfinite(x)
     return x, converged, it
