@@ -51,7 +51,8 @@ def print_json(obj) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from jaxseep import __version__
 
-    parser = _Parser(prog="jaxseep", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="jaxseep", description="Seepage of particles through particle membranes: "
+                     "the three-particle theory (SPEC §1) and the 2D DEM cell (SPEC §2).")
     parser.add_argument("--version", action="version", version=f"jaxseep {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
