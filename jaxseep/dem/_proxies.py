@@ -90,7 +90,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.dem._cell_detect import inside_polygon, nearest_gap
-from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step
+from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step, step_batched
 from jaxseep.dem._state import CYTOPLASM
 
 __all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "proxy_setup", "run_proxies",
@@ -369,74 +369,97 @@ def _cross(found, eps_c, last, now, eps_last, eps_now, level, up):
     return found | hit, jnp.where(hit, eps, eps_c)
 
 
-def _advance_steps(static, params, state, nbrs, n):
+def _step(static, params, state, nbrs, batched):
+    if batched:  # ensemble: one un-batched neighbour-rebuild cond for all members
+        return step_batched(static.scene, params, state, nbrs)
+    return step(static.scene, params, state, nbrs)
+
+
+def _vm(fn, batched):
+    return jax.vmap(fn) if batched else fn
+
+
+def _advance_steps(static, params, state, nbrs, n, batched=False):
     def inner(c, _):
         s, b, f = c
-        s, b, f2 = step(static.scene, params, s, b)
+        s, b, f2 = _step(static, params, s, b, batched)
         return (s, b, f | f2), None
 
-    (state, nbrs, fl), _ = jax.lax.scan(inner, (state, nbrs, jnp.zeros((), jnp.int32)), None,
-                                        length=n)
+    zero = jnp.zeros(state.time.shape, jnp.int32)
+    (state, nbrs, fl), _ = jax.lax.scan(inner, (state, nbrs, zero), None, length=n)
     return state, nbrs, fl
 
 
-def _relax(static, params, state, fmax):
-    """The relaxation at this kmp (plate at rest), then the start carry of the compression."""
+def _relax(static, params, state, fmax, batched=False, diameter=None):
+    """The relaxation at this kmp (plate at rest), then the start carry of the compression.
+    ``batched``: leaves carry a leading ensemble axis (``diameter`` then per member)."""
     nm = static.n_membrane
     dtype = state.pos[0].dtype
-    state, nbrs = initialize(static.scene, params.replace(plate_speed=0.0), state)
+    state, nbrs = _vm(lambda p, s: initialize(static.scene, p.replace(plate_speed=0.0), s),
+                      batched)(params, state)
     relax_p = params.replace(plate_speed=jnp.zeros_like(params.plate_speed))
+
+    def observe(p, st, fm):
+        g, _, _, _, active = _observe(static, p, st, fm)
+        return (g <= 0) | _exact(st, nm, active)
 
     @jax.checkpoint
     def relax_interval(carry, _):
         st, nb, fl, bad = carry
-        st, nb, f2 = _advance_steps(static, relax_p, st, nb, static.check_every)
-        g, _, _, _, active = _observe(static, relax_p, st, fmax)
-        return (st, nb, fl | f2, bad | _exact(st, nm, active) | (g <= 0)), None
+        st, nb, f2 = _advance_steps(static, relax_p, st, nb, static.check_every, batched)
+        return (st, nb, fl | f2, bad | _vm(observe, batched)(relax_p, st, fmax)), None
 
+    shape = state.time.shape
     (state, nbrs, flags, seeped_before), _ = jax.lax.scan(
-        relax_interval, (state, nbrs, jnp.zeros((), jnp.int32), jnp.zeros((), bool)), None,
+        relax_interval, (state, nbrs, jnp.zeros(shape, jnp.int32), jnp.zeros(shape, bool)), None,
         length=static.n_relax)
     state = state.replace(time=jnp.zeros_like(state.time))
-    params = params.replace(plate_speed=jnp.asarray(static.plate_speed, dtype))
-    g0, m0, _, _, _ = _observe(static, params, state, fmax)
-    nan = jnp.asarray(jnp.nan, dtype)
-    false = jnp.zeros((), bool)
+    params = params.replace(plate_speed=jnp.full(shape, static.plate_speed, dtype))
+    g0, m0 = _vm(lambda p, st, fm: _observe(static, p, st, fm)[:2], batched)(params, state, fmax)
+    nan = jnp.full(shape, jnp.nan, dtype)
+    false = jnp.zeros(shape, bool)
+    D = jnp.full(shape, static.diameter, dtype) if diameter is None else diameter
     return dict(params=params, state=state, nbrs=nbrs, flags=flags, before=seeped_before,
-                count=jnp.zeros((), jnp.int32), g=g0, m=m0, eps=jnp.zeros((), dtype), fe=false,
-                eps_e=nan, fm=false, eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0)
+                count=jnp.zeros(shape, jnp.int32), g=g0, m=m0, eps=jnp.zeros(shape, dtype),
+                fe=false, eps_e=nan, fm=false, eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0,
+                D=D)
 
 
-def _chunks(static, carry, fmax, lo, hi):
+def _chunks(static, carry, fmax, lo, hi, batched=False):
     """Compression chunks ``lo <= k < hi`` (traced bounds; the others, and those after the
-    answer is known, are skipped by a ``lax.cond``). Returns ``(carry, trace)``."""
+    answer is known, are skipped by a ``lax.cond``; for an ensemble, when every member may
+    skip). Returns ``(carry, trace)``."""
     nm = static.n_membrane
     cfg = static.proxy
-    D = static.diameter
     dtype = carry["state"].pos[0].dtype
+    shape = carry["state"].time.shape
 
     def one_step(c, gap):
         """One engine step, then the indicator and the margin with the interval's gaps, and
         the crossings located inside the step (the IFT derivative of the crossing time)."""
         p = c["params"]
-        st, nb, f2 = step(static.scene, p, c["state"], c["nbrs"])
-        g, m, _, _, _ = _observe(static, p, st, fmax, gap)
-        eps = p.plate_speed * st.time / D
+        st, nb, f2 = _step(static, p, c["state"], c["nbrs"], batched)
+        g, m = _vm(lambda p_, s_, f_, g_: _observe(static, p_, s_, f_, g_)[:2], batched)(
+            p, st, fmax, gap)
+        eps = p.plate_speed * st.time / c["D"]
         fe, eps_e = _cross(c["fe"], c["eps_e"], c["g"], g, c["eps"], eps, 0.0, up=False)
         fm, eps_m = _cross(c["fm"], c["eps_m"], c["m"], m, c["eps"], eps, 1.0, up=True)
         return dict(c, state=st, nbrs=nb, flags=c["flags"] | f2, g=g, m=m, eps=eps, fe=fe,
                     eps_e=eps_e, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
                     gmin=jnp.minimum(c["gmin"], g))
 
-    @jax.checkpoint
-    def interval(c, _):
-        gap, _, _ = gap_signed_distances(c["state"], nm)  # stop_gradient assignment
-        c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
-                            length=static.check_every)
-        st = c["state"]
+    def checks(st):
         _, yline, active = gap_signed_distances(st, nm)
         ex = _exact(st, nm, active)
         leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / cfg.leak_temperature), 0.0))
+        return ex, leak
+
+    @jax.checkpoint
+    def interval(c, _):
+        gap = _vm(lambda st: gap_signed_distances(st, nm)[0], batched)(c["state"])
+        c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
+                            length=static.check_every)
+        ex, leak = _vm(checks, batched)(c["state"])
         hit = ~c["fx"] & ex
         c = dict(c, count=c["count"] + 1, fx=c["fx"] | ex,
                  eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
@@ -446,9 +469,9 @@ def _chunks(static, carry, fmax, lo, hi):
         return jax.lax.scan(interval, c, None, length=static.chunk_intervals)
 
     def skip_chunk(c):
-        z = jnp.zeros((static.chunk_intervals,), dtype)
+        z = jnp.zeros((static.chunk_intervals,) + shape, dtype)
         return c, dict(eps=z, indicator=z, margin=z, leak=z,
-                       exact=jnp.zeros((static.chunk_intervals,), bool))
+                       exact=jnp.zeros((static.chunk_intervals,) + shape, bool))
 
     chunk_fn = jax.checkpoint(run_chunk)
 
@@ -456,10 +479,11 @@ def _chunks(static, carry, fmax, lo, hi):
         skip = (k < lo) | (k >= hi) | (c["flags"] != 0) | c["before"]
         if static.stop_early:
             skip = skip | (c["fe"] & c["fx"])
-        return jax.lax.cond(skip, skip_chunk, chunk_fn, c)
+        return jax.lax.cond(jnp.all(skip), skip_chunk, chunk_fn, c)
 
     carry, trace = jax.lax.scan(chunk, carry, jnp.arange(static.n_chunks))
-    return carry, {k: v.reshape(-1) for k, v in trace.items()}
+    # (n_chunks, chunk_intervals, *batch) -> (*batch, n_intervals)
+    return carry, {k: jnp.moveaxis(v.reshape((-1,) + shape), 0, -1) for k, v in trace.items()}
 
 
 def _result(c, trace):
@@ -747,3 +771,68 @@ def cli_grad_text(out: dict) -> str:
     return (f"event-time proxy ε ≈ {e:.4f}: dε/dkmp = {d['kmp']:.4g} per nN/µm^2, dε/dkmm = "
             f"{d['kmm']:.4g} per nN/µm^2, dε/dRm = {d['rm']:.4g} per µm (window "
             f"{out['grad_window']} chunks, {out['grad_wall_time_s']:.1f} s)")
+
+
+# ---------------------------------------------------------------------------------------------
+# ensembles (seeds x parameter values in one jitted, vmapped call; see jaxseep.sweep.sweep_cell)
+
+
+def ensemble_static(setups: Sequence[ProxySetup]) -> ProxySetup:
+    """The static setup shared by an ensemble: the first member's scene, the longest
+    compression; every member must share the rest (its diameter is traced)."""
+    first = setups[0]
+    for s in setups[1:]:
+        for f in ("n_membrane", "n_relax", "chunk_intervals", "check_every", "plate_speed",
+                  "proxy", "stop_early"):
+            if getattr(s, f) != getattr(first, f):
+                raise ValueError(f"ensemble: members differ in {f}")
+        if s.scene.n != first.scene.n or s.scene.law != first.scene.law:
+            raise ValueError("ensemble: members differ in their scene")
+    return dataclasses.replace(first, n_chunks=max(s.n_chunks for s in setups), params=None,
+                               state=None, diameter=float(first.diameter))
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_ensemble(static):
+    def f(params, state, diameter):
+        fmax = jax.vmap(lambda p, s: probe_max_seepage(p, s, static.n_membrane,
+                                                       static.scene.law))(params, state)
+        carry = _relax(static, params, state, fmax, batched=True, diameter=diameter)
+        carry, trace = _chunks(static, carry, fmax, 0, static.n_chunks, batched=True)
+        return _result(carry, trace)
+
+    return jax.jit(f)
+
+
+def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
+    """Run the proxies of every member of ``setups`` (e.g. seeds x kmp ratios, built by
+    :func:`proxy_setup`) as one jitted, vmapped program: batched engine steps
+    (:func:`jaxseep.dem._integrate.step_batched`: one neighbour-rebuild ``cond`` for all),
+    chunks skipped only when every member is done. ``place(tree) -> tree`` may put the stacked
+    inputs on devices (``jaxseep.sweep`` shards the batch axis); outputs are host arrays with a
+    leading member axis (padding, if any, is the caller's to strip)."""
+    from jaxseep.dem._state import stack_trees
+
+    static = ensemble_static(setups)
+    params = stack_trees([s.params for s in setups])
+    state = stack_trees([s.state for s in setups])
+    diameter = jnp.asarray([s.diameter for s in setups], state.pos[0].dtype)
+    args = (params, state, diameter)
+    if place is not None:
+        args = place(args)
+    for _ in range(6):
+        res = _compiled_ensemble(static.static)(*args)
+        flags = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(res.flags))))
+        if not flags & FLAG_OVERFLOW:
+            break
+        spec = static.scene.neighbors.grown(int(np.max(np.asarray(res.max_count))),
+                                            int(np.max(np.asarray(res.max_cell))))
+        static = dataclasses.replace(static, scene=static.scene.replace(neighbors=spec))
+    else:
+        raise RuntimeError("ensemble: the neighbour list kept overflowing")
+    if flags:
+        from jaxseep.dem._driver import SimulationError
+        from jaxseep.dem._integrate import describe_flags
+
+        raise SimulationError(f"ensemble run unstable ({describe_flags(flags)}); reduce dt")
+    return jax.tree.map(np.asarray, res)

@@ -1,0 +1,143 @@
+"""ε* proxies and gradients through the compression scan (issue 6): accuracy and cost.
+
+On the reduced cell (``CellConfig.small()``, seed 0, plate at 0.25 µm/s) at three ratios of the
+paper's range (0.0593, 0.0667, 0.0762):
+
+- the event-time proxy against the exact ``ε*`` of :func:`jaxseep.dem.compress`;
+- the windowed forward-mode derivative (``window=2`` chunks of 250 steps) of the event-time
+  proxy with respect to kmp, kmm, Rm against central finite differences of the same windowed
+  proxy (relative step 1e-5), and its reverse-mode counterpart;
+- the full-run derivative (no window) against finite differences at two steps (1e-4, 1e-6):
+  the roughness of the per-trajectory derivative (the stress test);
+- float32: the same windowed derivative in single precision;
+- temperature: the proxy and its derivative at T = 0.003, 0.01, 0.03 µm;
+- cost: a plain proxy run, a 3-parameter windowed forward gradient and a 3-parameter full-run
+  forward gradient, timed interleaved in one process (best of ``reps``).
+
+``--default`` adds the cost on the default cell (155 + 900 particles, the paper's plate speed).
+Writes ``results/proxies_grad.json``; ``--quick``: one ratio, no float32, no temperatures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+
+def _fd(P, setup, pt, name, h, cut):
+    hi = dict(pt, **{name: pt[name] * (1 + h)})
+    lo = dict(pt, **{name: pt[name] * (1 - h)})
+    kw = dict(theta0=pt, cut=cut) if cut >= 0 else {}
+    a = float(P.run_proxies(setup, hi, **kw).eps_event)
+    b = float(P.run_proxies(setup, lo, **kw).eps_event)
+    return (a - b) / (2 * h * pt[name])
+
+
+def _timed(fn, reps):
+    best = math.inf
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def cost(P, setup, reps=2):
+    names = ("kmp", "kmm", "rm")
+    P.run_proxies(setup)
+    P.eps_proxy_grad(setup, names, window=2)
+    P.eps_proxy_grad(setup, names)
+    t = {"plain": [], "window_fwd3": [], "full_fwd3": []}
+    for _ in range(reps):  # interleaved
+        t["plain"].append(_timed(lambda: P.run_proxies(setup), 1))
+        t["window_fwd3"].append(_timed(lambda: P.eps_proxy_grad(setup, names, window=2), 1))
+        t["full_fwd3"].append(_timed(lambda: P.eps_proxy_grad(setup, names), 1))
+    best = {k: min(v) for k, v in t.items()}
+    return {"seconds": best, "ratio_window_fwd3": best["window_fwd3"] / best["plain"],
+            "ratio_full_fwd3": best["full_fwd3"] / best["plain"]}
+
+
+def run(quick: bool = False, default_cell: bool = False) -> dict:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks._common import write_json
+    from jaxseep.dem import _proxies as P
+    from jaxseep.dem._cell import CellConfig, compress, load_cell
+    from jaxseep.dem._state import cast_floats
+
+    cell = load_cell(0, CellConfig.small())
+    kw = dict(plate_speed=0.25, eps_max=0.7)
+    ratios = (0.0762,) if quick else (0.0593, 0.0667, 0.0762)
+    points = []
+    for ratio in ratios:
+        setup = P.proxy_setup(cell, ratio, **kw)
+        ref = compress(cell, ratio, **kw)
+        g = P.eps_proxy_grad(setup, window=2)
+        rev = P.eps_proxy_grad(setup, window=2, mode="reverse")
+        cut = g.values["cut"]
+        pt = {k: g.values[k] for k in ("kmp", "kmm", "rm")}
+        fd = {n: _fd(P, setup, pt, n, 1e-5, cut) for n in pt}
+        full = P.eps_proxy_grad(setup)
+        fd_full = {f"h={h:g}": _fd(P, setup, pt, "kmp", h, -1) for h in (1e-4, 1e-6)}
+        row = {"kmp_ratio": ratio, "eps_star_exact": ref.eps_star, "eps_proxy": g.eps_proxy,
+               "eps_margin": g.eps_margin, "margin_max": float(g.result.margin_max),
+               "check_resolution": setup.eps_per_interval, "cut_chunk": cut,
+               "d_eps_window_fwd": g.d_eps_proxy, "d_eps_window_rev": rev.d_eps_proxy,
+               "d_eps_window_fd": fd,
+               "fd_rel_err": {n: abs(g.d_eps_proxy[n] / fd[n] - 1) for n in fd},
+               "rev_fwd_rel_diff": {n: abs(rev.d_eps_proxy[n] / g.d_eps_proxy[n] - 1)
+                                    for n in fd},
+               "d_eps_full_fwd_kmp": full.d_eps_proxy["kmp"], "d_eps_full_fd_kmp": fd_full}
+        if not quick:
+            s32 = P.ProxySetup(**{**{f: getattr(setup, f) for f in
+                                     ("scene", "n_membrane", "diameter", "plate_speed",
+                                      "n_relax", "n_chunks", "chunk_intervals", "check_every",
+                                      "proxy", "stop_early")},
+                                  "params": cast_floats(setup.params, jax.numpy.float32),
+                                  "state": cast_floats(setup.state, jax.numpy.float32)})
+            try:
+                g32 = P.eps_proxy_grad(s32, window=2)
+                row["float32"] = {"eps_proxy": g32.eps_proxy, "d_eps": g32.d_eps_proxy,
+                                  "rel_diff_vs_f64": {n: abs(g32.d_eps_proxy[n] /
+                                                             g.d_eps_proxy[n] - 1) for n in fd}}
+            except Exception as err:  # report, do not hide
+                row["float32"] = {"error": f"{type(err).__name__}: {err}"}
+        points.append(row)
+        print(f"ratio {ratio}: eps* {ref.eps_star:.4f} proxy {g.eps_proxy:.4f} "
+              f"d/dkmp win {g.d_eps_proxy['kmp']:.4g} fd {fd['kmp']:.4g} full "
+              f"{full.d_eps_proxy['kmp']:.4g} fd_full {fd_full}", flush=True)
+    out = {"cell": "CellConfig.small(), seed 0", "protocol": kw, "points": points}
+    if not quick:
+        setup = P.proxy_setup(cell, 0.0762, **kw)
+        temps = []
+        for T in (0.003, 0.01, 0.03):
+            sT = P.proxy_setup(cell, 0.0762, proxy=P.ProxyConfig(temperature=T), **kw)
+            gT = P.eps_proxy_grad(sT, window=2)
+            temps.append({"temperature_um": T, "eps_proxy": gT.eps_proxy,
+                          "eps_exact": gT.eps_exact, "d_eps_kmp": gT.d_eps_proxy["kmp"]})
+        out["temperature"] = temps
+        clipped = P.eps_proxy_grad(setup, clip=1.0)
+        out["clip_full_run"] = {"clip_elasticity": 1.0, "d_eps": clipped.d_eps_proxy,
+                                "clipped": list(clipped.clipped)}
+    out["cost_small"] = cost(P, P.proxy_setup(cell, 0.0762, **kw))
+    if default_cell:
+        out["cost_default"] = cost(P, P.proxy_setup(load_cell(0), 0.0762), reps=1)
+    out["checks"] = {
+        "fd_within_5pct": all(max(p["fd_rel_err"].values()) < 0.05 for p in points),
+        "d_eps_d_kmp_positive": all(p["d_eps_window_fwd"]["kmp"] > 0 for p in points),
+        "rev_equals_fwd_1e-6": all(max(p["rev_fwd_rel_diff"].values()) < 1e-6 for p in points),
+        "window_cost_le_4x": out["cost_small"]["ratio_window_fwd3"] <= 4.0}
+    write_json("proxies_grad", out, quick=quick)
+    return out
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--default", action="store_true", help="also the cost on the default cell")
+    a = ap.parse_args()
+    import json
+
+    print(json.dumps(run(a.quick, a.default)["checks"], indent=1))
