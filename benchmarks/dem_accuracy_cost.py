@@ -418,6 +418,12 @@ def plot(data, path):
                  "(labels at kmp/kmm=1; dashed: front at kmp/kmm=1)", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
+    failed = [f"{r['law']} {r['ratio']:g} {_tp_label(r)}: {r['error'].split(':')[0]}"
+              for r in data["three_particle"] if "error" in r]
+    if failed:
+        ax.text(0.99, 0.99, "failed (not plotted):\n" + "\n".join(failed[:12]), fontsize=7,
+                transform=ax.transAxes, va="top", ha="right",
+                bbox=dict(fc="white", ec="gray", alpha=0.8))
 
     ax = axes[1]
     c = data["cell"]
@@ -489,10 +495,50 @@ def run(quick: bool = False) -> dict:
     return data
 
 
+def tables(data) -> str:
+    """Markdown tables of a result JSON (for the README)."""
+    m = data["machine"]
+    lines = [f"Machine: {m['cpu']}, {m['cores']} cores; jax {m.get('jax')}; {m['date_utc']}; "
+             f"jaxseep {m.get('git_commit', '?')}" + ("+modified" if m.get(
+                 "jaxseep_sources_modified") else ""), "",
+             "**Three-particle scene** (Rp = Rm; error of the measured seepage force against "
+             "`analytic.max_seepage`; warm wall time per measurement, min of 2 interleaved "
+             "rounds; * = on the error-cost front of its law and ratio):", "",
+             "| law | kmp/kmm | setting | rel. error | wall [s] | first call [s] | steps | "
+             "holds | exact in bracket |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(data["three_particle"], key=lambda r: (r["law"], r["ratio"])):
+        if "error" in r:
+            lines.append(f"| {r['law']} | {r['ratio']:g} | {_tp_label(r)} | fails: "
+                         f"{r['error'][:90]} | | | | | |")
+            continue
+        lines.append(f"| {r['law']} | {r['ratio']:g} | {_tp_label(r)}{' *' if r.get('on_front') else ''}"
+                     f" | {r['rel_error']:.1e} | {r['wall_s']:.3g} | {r['first_call_s']:.3g} | "
+                     f"{r['steps']} | {r['holds']} | {'yes' if r['bracket_contains_exact'] else 'no'} |")
+    c = data["cell"]
+    lines += ["", f"**Cell scene** (seed {c.get('seed')}, kmp/kmm = {c.get('kmp_ratio')}; "
+              f"{c.get('source')}):", "",
+              "| setting | dt [s] | plate [µm/s] | skin [µm] | ε* | abs. error ε* | "
+              "F(ε) curve error | steps | wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in c["rows"]:
+        if "error" in r:
+            lines.append(f"| {r['name']} | {r['dt']:g} | {r['plate_speed']:g} | | fails: "
+                         f"{r['error'][:80]} | | | | |")
+            continue
+        def f(x, fmt):
+            return "" if x is None else format(x, fmt)
+
+        eps = "none" if r["eps_star"] is None else format(r["eps_star"], ".4f")
+        lines.append(f"| {r['name']} | {r['dt']:g} | {r['plate_speed']:g} | "
+                     f"{f(r.get('skin'), '.3g')} | {eps} | {f(r.get('eps_star_error'), '.4f')} | "
+                     f"{f(r.get('curve_error'), '.1e')} | {r['steps']} | {r['wall_s']:.1f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--replot", metavar="JSON")
+    ap.add_argument("--table", metavar="JSON", help="print the README tables of a result")
     ap.add_argument("--worker-f32", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker_f32:
@@ -503,6 +549,11 @@ def main(argv=None):
         from benchmarks._common import _clean
 
         print(json.dumps(_clean(measure_tp(job["configs"], job["rounds"]))))
+        return 0
+    if a.table:
+        from pathlib import Path
+
+        print(tables(json.loads(Path(a.table).read_text())))
         return 0
     if a.replot:
         from pathlib import Path
