@@ -26,7 +26,8 @@ from jaxseep.analytic import _solve
 from jaxseep.analytic._equilibrium import get_pore
 from jaxseep.analytic._params import Params, check_law, check_params
 
-__all__ = ["SweepResult", "batch_mesh", "shard_map_batch", "sweep_max_seepage"]
+__all__ = ["SweepResult", "batch_mesh", "shard_map_batch", "shard_tree_batch", "sweep_max_seepage",
+           "sweep_cell"]
 
 _OUTPUTS = tuple(f for f in _solve.MaxSeepage._fields)
 
@@ -176,3 +177,72 @@ def _jitted_kernel(law, pore, outputs):
 def _kernel(kmp, kmm, rm, rp, *, law, pore, outputs):
     m = _solve._max_seepage(Params(kmp, kmm, rm, rp), law, "auto", pore)
     return tuple(getattr(m, o) for o in outputs)
+
+
+# ---------------------------------------------------------------------------------------------
+# DEM ensembles: seeds x kmp ratios in one jitted, vmapped, sharded call
+
+
+def shard_tree_batch(tree, mesh: Optional[Mesh] = None):
+    """Pad every leaf of ``tree`` along its leading (batch) axis to a multiple of the mesh's
+    device count (repeating the first member) and place it with
+    ``NamedSharding(mesh, PartitionSpec("batch"))``. Returns ``(placed_tree, n)``."""
+    mesh = batch_mesh() if mesh is None else mesh
+    n_dev = mesh.devices.size
+    leaves = jax.tree_util.tree_leaves(tree)
+    n = int(np.shape(leaves[0])[0])
+    pad = (-n) % n_dev
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+
+    def place(a):
+        a = jnp.asarray(a)
+        if pad:
+            a = jnp.concatenate([a, jnp.repeat(a[:1], pad, axis=0)], axis=0)
+        return jax.device_put(a, sharding)
+
+    return jax.tree_util.tree_map(place, tree), n
+
+
+def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None,
+               devices: Optional[Sequence] = None, **setup_kw) -> SweepResult:
+    """``ε*`` of the cell (SPEC §2) over seeds x kmp/kmm ratios, every member in one jitted,
+    vmapped program (:func:`jaxseep.dem._proxies.run_ensemble`), the batch axis sharded over
+    ``devices`` (default: all) with the one-axis ``"batch"`` mesh.
+
+    Returns a :class:`SweepResult` with axes ``seed`` and ``kmp_ratio`` and values
+    ``eps_star`` (the exact detector, NaN when no seepage up to ``eps_max`` or when the cell
+    seeped before the compression), ``eps_proxy`` (event-time proxy), ``eps_margin`` (margin
+    proxy), ``seeped_before`` and ``steps`` (engine steps run by each member); ``fixed`` holds
+    the protocol and ``wall_time_s``. ``config``: a :class:`jaxseep.dem.CellConfig` (default: the
+    paper's cell); ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``,
+    ``eps_max``, ...).
+    """
+    import time
+
+    from jaxseep.dem import _proxies as P
+    from jaxseep.dem._cell import CellConfig, load_cell
+
+    seeds = [int(s) for s in seeds]
+    ratios = _axis("kmp_ratios", kmp_ratios).reshape(-1)
+    if not seeds or ratios.size == 0:
+        raise ValueError("sweep_cell: give at least one seed and one ratio")
+    config = CellConfig() if config is None else config
+    t0 = time.perf_counter()
+    cells = {s: load_cell(s, config) for s in seeds}
+    setups = [P.proxy_setup(cells[s], float(r), **setup_kw) for s in seeds for r in ratios]
+    mesh = batch_mesh(devices)
+    n = len(setups)
+    setups_padded = setups + [setups[0]] * ((-n) % mesh.devices.size)
+    res = P.run_ensemble(setups_padded, place=lambda tree: shard_tree_batch(tree, mesh)[0])
+    res = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], res)
+    shape = (len(seeds), ratios.size)
+    exact = np.where(res.seeped_before, np.nan, res.eps_exact)
+    steps = (setups[0].n_relax + res.intervals) * setups[0].check_every
+    values = {"eps_star": exact.reshape(shape), "eps_proxy": res.eps_event.reshape(shape),
+              "eps_margin": res.eps_margin.reshape(shape),
+              "seeped_before": res.seeped_before.reshape(shape),
+              "steps": np.asarray(steps).reshape(shape)}
+    fixed = {"plate_speed": setups[0].plate_speed, "check_every": setups[0].check_every,
+             "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16]}
+    return SweepResult(axes={"seed": np.asarray(seeds), "kmp_ratio": ratios}, values=values,
+                       fixed=fixed, devices=int(mesh.devices.size))

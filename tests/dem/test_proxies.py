@@ -96,7 +96,7 @@ def test_windowed_forward_gradient_matches_finite_differences(setup, fwd):
     assert cut >= 0
     pt = {k: fwd.values[k] for k in ("kmp", "kmm", "rm")}
     for name in ("kmp", "rm"):
-        h = 1e-5 * pt[name]
+        h = 1e-7 * pt[name]  # the proxy is smooth on small scales only (see the benchmark)
         hi = P.run_proxies(setup, dict(pt, **{name: pt[name] + h}), theta0=pt, cut=cut)
         lo = P.run_proxies(setup, dict(pt, **{name: pt[name] - h}), theta0=pt, cut=cut)
         fd = (float(hi.eps_event) - float(lo.eps_event)) / (2 * h)
