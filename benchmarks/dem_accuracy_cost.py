@@ -383,49 +383,59 @@ def plot(data, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(15, 6.5))
-    ax = axes[0]
-    colors = {"linear": "tab:blue", "hertz": "tab:orange"}
+    fig, axes = plt.subplots(1, 3, figsize=(19, 6.8), gridspec_kw={"width_ratios": [1, 1, 1]})
     markers = {1.0: "o", 0.05: "s", 20.0: "^"}
-    seen = set()
-    for r in data["three_particle"]:
-        if "rel_error" not in r:
-            continue
-        e = max(r["rel_error"], 1e-9)
-        lab = f"{r['law']}, kmp/kmm={r['ratio']:g}"
-        ax.scatter(r["wall_s"], e, c=colors[r["law"]], marker=markers.get(r["ratio"], "x"),
-                   s=40, label=None if lab in seen else lab, alpha=0.8)
-        seen.add(lab)
-        name = _tp_label(r)
-        if name == "DEFAULT":
-            ax.scatter(r["wall_s"], e, s=260, facecolors="none", edgecolors="red", linewidths=2,
-                       label=None if "def" in seen else "shipped default")
-            seen.add("def")
-        if r["ratio"] == 1.0:
-            ax.annotate(name.replace("DEFAULT", "default"), (r["wall_s"], e), fontsize=7,
-                        xytext=(4, 3), textcoords="offset points", color=colors[r["law"]])
-    for law in ("linear", "hertz"):
-        rs = sorted([r for r in data["three_particle"] if r.get("on_front") and r["law"] == law
-                     and r["ratio"] == 1.0], key=lambda r: r["wall_s"])
-        if rs:
-            ax.step([r["wall_s"] for r in rs], [max(r["rel_error"], 1e-9) for r in rs],
-                    where="post", color=colors[law], lw=0.8, ls="--", alpha=0.6)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time per measurement, warm [s]")
-    ax.set_ylabel("|F_DEM - F_exact| / F_exact")
-    ax.set_title("three-particle scene: seepage force vs analytic.max_seepage\n"
-                 "(labels at kmp/kmm=1; dashed: front at kmp/kmm=1)", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
-    failed = [f"{r['law']} {r['ratio']:g} {_tp_label(r)}: {r['error'].split(':')[0]}"
-              for r in data["three_particle"] if "error" in r]
-    if failed:
-        ax.text(0.99, 0.99, "failed (not plotted):\n" + "\n".join(failed[:12]), fontsize=7,
-                transform=ax.transAxes, va="top", ha="right",
-                bbox=dict(fc="white", ec="gray", alpha=0.8))
+    colors = {"overdamped": "tab:blue", "verlet": "tab:red"}
+    for ax, law in zip(axes[:2], ("linear", "hertz")):
+        rs = [r for r in data["three_particle"] if r["law"] == law and "rel_error" in r]
+        seen = set()
+        placed = []  # label positions used (log10 t, log10 e): offsets to avoid overlaps
+        for r in sorted(rs, key=lambda r: (r["ratio"] != 1.0, r["wall_s"])):
+            e = max(r["rel_error"], 1e-9)
+            col = colors[r["integrator"]]
+            face = col if r["dtype"] == "float64" else "none"
+            lab = f"kmp/kmm={r['ratio']:g}"
+            ax.scatter(r["wall_s"], e, marker=markers.get(r["ratio"], "x"), s=45,
+                       facecolors=face, edgecolors=col, alpha=0.85,
+                       label=None if lab in seen else lab)
+            seen.add(lab)
+            name = _tp_label(r)
+            if name == "DEFAULT":
+                ax.scatter(r["wall_s"], e, s=280, facecolors="none", edgecolors="black",
+                           linewidths=2, label=None if "def" in seen else "shipped default")
+                seen.add("def")
+            if r["ratio"] == 1.0 or name == "DEFAULT" or r["rtol"] != DEFAULT_TP["rtol"]:
+                txt = name.replace("DEFAULT", "default")
+                if r["ratio"] != 1.0:
+                    txt += f" [{r['ratio']:g}]"
+                x, y = np.log10(r["wall_s"]), np.log10(e)
+                k = sum(1 for (px, py) in placed if abs(px - x) < 0.08 and abs(py - y) < 0.15)
+                placed.append((x, y))
+                ax.annotate(txt, (r["wall_s"], e), fontsize=7, xytext=(5, 3 - 9 * k),
+                            textcoords="offset points", color=col)
+        front = sorted([r for r in rs if r.get("on_front") and r["ratio"] == 1.0],
+                       key=lambda r: r["wall_s"])
+        if front:
+            ax.step([r["wall_s"] for r in front], [max(r["rel_error"], 1e-9) for r in front],
+                    where="post", color="gray", lw=0.8, ls="--", alpha=0.7,
+                    label="front at kmp/kmm=1")
+        failed = [r for r in data["three_particle"] if r["law"] == law and "error" in r]
+        if failed:
+            txt = "failed, not plotted (hold undecided\nin 400k steps):\n" + "\n".join(
+                f"  kmp/kmm={r['ratio']:g}, {_tp_label(r)}" for r in failed[:8])
+            ax.text(0.99, 0.99, txt, fontsize=7, transform=ax.transAxes, va="top", ha="right",
+                    bbox=dict(fc="white", ec="gray", alpha=0.85))
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time per measurement, warm [s]")
+        ax.set_ylabel("|F_DEM − F_exact| / F_exact")
+        ax.set_title(f"three-particle, {law} law: seepage force vs analytic.max_seepage\n"
+                     "blue overdamped, red Verlet; hollow = float32; [ratio] if not 1",
+                     fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="lower left")
 
-    ax = axes[1]
+    ax = axes[2]
     c = data["cell"]
     for key, mk, col, lab in (("eps_star_error", "o", "tab:green", "|ε* − ε*_ref|"),
                               ("curve_error", "D", "tab:purple",
@@ -440,7 +450,7 @@ def plot(data, path):
             ax.annotate(r["name"], (r["wall_s"], e), fontsize=8, xytext=(4, 3),
                         textcoords="offset points", color=col)
             if r["name"] == "default":
-                ax.scatter(r["wall_s"], e, s=260, facecolors="none", edgecolors="red",
+                ax.scatter(r["wall_s"], e, s=260, facecolors="none", edgecolors="black",
                            linewidths=2)
     ref = next((r for r in c["rows"] if r["name"].startswith("ref") and "wall_s" in r), None)
     if ref is not None:
@@ -450,13 +460,16 @@ def plot(data, path):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time per compression [s]")
+    ax.text(0.01, 0.01, "ε* of one seed: a first-passage event (±0.04 jumps);\n"
+            "curve: RMS of F(ε) − F_ref(ε) over the common range", fontsize=7,
+            transform=ax.transAxes, va="bottom", ha="left", color="gray")
     ax.set_ylabel("error vs reference")
     ax.set_title(f"cell scene: seed {c.get('seed', 0)}, kmp/kmm={c.get('kmp_ratio', CELL_RATIO)}"
                  f" ({'measured' if c.get('source') == 'measured' else 'reused'}); "
-                 "red ring: default", fontsize=10)
+                 "black ring: default", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     if any(r.get("eps_star_error") is not None for r in c["rows"]):
-        ax.legend(fontsize=8, loc="lower left")
+        ax.legend(fontsize=8, loc="center right")
     m = data.get("machine", {})
     fig.suptitle(f"DEM error against wall time — {m.get('cpu', '?')}, {m.get('cores', '?')} "
                  f"cores, jax {m.get('jax', '?')}, {m.get('date_utc', '')}", fontsize=10)
