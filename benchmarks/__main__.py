@@ -66,6 +66,9 @@ def main(argv=None) -> int:
         except ImportError as err:
             log(f"{name}: skipped ({err})")
             continue
+        if not callable(getattr(mod, "run", None)):
+            log(f"{name}: skipped (no run(quick) function: a helper module, not a suite)")
+            continue
         log(f"{name}: start ({'quick' if args.quick else 'full'})")
         try:
             mod.run(quick=args.quick)
