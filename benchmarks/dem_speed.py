@@ -427,7 +427,7 @@ def run(quick: bool = False) -> dict:
     log(f"dem_speed: NumPy dense: {n_np / t_np:,.1f} steps/s")
     results["load_average_at_end"] = list(os.getloadavg())
     results["machine"] = machine()
-    write_json("dem_speed", results)
+    write_json("dem_speed", results, quick=quick)
     return results
 
 
