@@ -211,7 +211,7 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
 
     Returns a :class:`SweepResult` with axes ``seed`` and ``kmp_ratio`` and values
     ``eps_star`` (the exact detector, NaN when no seepage up to ``eps_max`` or when the cell
-    seeped before the compression), ``eps_proxy`` (event-time proxy), ``eps_margin`` (margin
+    seeped before the compression, as all proxies then), ``eps_proxy`` (event-time proxy), ``eps_margin`` (margin
     proxy), ``seeped_before`` and ``steps`` (engine steps run by each member); ``fixed`` holds
     the protocol and ``wall_time_s``. ``config``: a :class:`jaxseep.dem.CellConfig` (default: the
     paper's cell); ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``,
@@ -236,10 +236,12 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     res = P.run_ensemble(setups_padded, place=lambda tree: shard_tree_batch(tree, mesh)[0])
     res = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], res)
     shape = (len(seeds), ratios.size)
-    exact = np.where(res.seeped_before, np.nan, res.eps_exact)
+    before = res.seeped_before
+    exact = np.where(before, np.nan, res.eps_exact)
     steps = (setups[0].n_relax + res.intervals) * setups[0].check_every
-    values = {"eps_star": exact.reshape(shape), "eps_proxy": res.eps_event.reshape(shape),
-              "eps_margin": res.eps_margin.reshape(shape),
+    values = {"eps_star": exact.reshape(shape),
+              "eps_proxy": np.where(before, np.nan, res.eps_event).reshape(shape),
+              "eps_margin": np.where(before, np.nan, res.eps_margin).reshape(shape),
               "seeped_before": res.seeped_before.reshape(shape),
               "steps": np.asarray(steps).reshape(shape)}
     fixed = {"plate_speed": setups[0].plate_speed, "check_every": setups[0].check_every,
