@@ -79,7 +79,7 @@ def test_reverse_mode_with_checkpointing_agrees_with_forward_mode():
 
 
 def test_jvp_through_a_neighbour_list_run_is_finite():
-    from conftest import cell_params, mini_cell
+    from _dem_scenes import cell_params, mini_cell
 
     state = mini_cell()
     spec = dem.NeighborSpec.for_state(state)
@@ -97,7 +97,7 @@ def test_jvp_through_a_neighbour_list_run_is_finite():
 
 
 def test_batched_neighbour_list_run_matches_single_runs_and_rebuilds_together():
-    from conftest import cell_params, mini_cell
+    from _dem_scenes import cell_params, mini_cell
 
     states = [mini_cell(seed=s) for s in (0, 1)]
     spec = dem.NeighborSpec.for_state(states[0])

@@ -10,7 +10,7 @@ import pytest
 from jaxseep import dem
 from jaxseep.contact import get_law
 
-from conftest import cell_params, mini_cell, with_safe_dt
+from _dem_scenes import cell_params, mini_cell, with_safe_dt
 
 
 def _total_energy(scene, params, state, nbrs):

@@ -6,7 +6,7 @@ import pytest
 from jaxseep import dem
 from jaxseep.dem import io
 
-from conftest import mini_cell
+from _dem_scenes import mini_cell
 
 
 def test_checkpoint_round_trips_every_field_and_resumed_run_equals_uninterrupted(tmp_path):
