@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from jaxseep.dem._forces import load_magnitude
 
-__all__ = ["gap_signed_distance", "ProbeSeeped", "HeldOrSeeped"]
+__all__ = ["gap_signed_distance", "ProbeSeeped", "HeldOrSeeped", "in_equilibrium"]
 
 
 def gap_signed_distance(pos, i, j, p):
@@ -54,7 +54,10 @@ class HeldOrSeeped:
 
     def __call__(self, state, params):
         seeped = ProbeSeeped(self.gap, self.probe)(state, params)
-        residual = jnp.max(jnp.stack([jnp.max(jnp.abs(f * m)) for f, m in
-                                      zip(state.force, state.mobile)]))
-        held = residual <= self.rtol * jnp.abs(load_magnitude(params, state.time))
-        return seeped | held
+        return seeped | in_equilibrium(state, params, self.rtol)
+
+
+def in_equilibrium(state, params, rtol):
+    """Every mobile force component below ``rtol`` times the applied load (traced bool)."""
+    residual = jnp.max(jnp.stack([jnp.max(jnp.abs(f * m)) for f, m in zip(state.force, state.mobile)]))
+    return residual <= rtol * jnp.abs(load_magnitude(params, state.time))

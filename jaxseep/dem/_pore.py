@@ -22,8 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.contact import get_law
-from jaxseep.dem._detect import ProbeSeeped  # noqa: F401  (the 2D counterpart)
-from jaxseep.dem._forces import load_magnitude
+from jaxseep.dem._detect import in_equilibrium
 from jaxseep.dem._integrate import critical_dt
 from jaxseep.dem._neighbors import all_pairs
 from jaxseep.dem._protocols import SeepageMeasurement, bracket_seepage_force
@@ -77,9 +76,7 @@ class PoreHeldOrSeeped:
     rtol: float = 1e-4
 
     def __call__(self, state, params):
-        seeped = state.pos[2][self.probe] <= 0.0
-        residual = jnp.max(jnp.stack([jnp.max(jnp.abs(f * m)) for f, m in zip(state.force, state.mobile)]))
-        return seeped | (residual <= self.rtol * jnp.abs(load_magnitude(params, state.time)))
+        return (state.pos[2][self.probe] <= 0.0) | in_equilibrium(state, params, self.rtol)
 
 
 def pore_seepage(kmp, kmm, rm, rp, n: int, law="linear", *, rtol: float = 1e-3, points: int = 15,
