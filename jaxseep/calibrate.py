@@ -178,6 +178,7 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
                        window: int = 2, tol: float = 0.01, max_steps: int = 10,
                        optimizer: Optional[optax.GradientTransformation] = None,
                        learning_rate: float = 0.8, slope_range=(0.1, 2.0),
+                       max_log_step: float = 0.25,
                        verify: bool = True, **setup_kw) -> EpsCalibration:
     """The value of ``param`` (``kmp`` by default; ``kmm``, ``rm``, ``k_cytoplasm``) for which
     ``cell`` (default: the default cell of seed 0) first seeps at ``ε = target_eps``, the others
@@ -188,10 +189,13 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     The proxy is evaluated outside ``jit`` (``jax.pure_callback``). On one trajectory ``ε`` is a
     rough function of the parameters (the packing is chaotic: relative changes of 1e-7 in kmp
     move the proxy by ~1e-3, and L-BFGS's line search thrashes on it: measured), so the loss is
-    the Gauss-Newton form ``0.5 ((ε - target) / s)^2`` with ``s`` the windowed elasticity
-    ``dε/dlog θ`` clipped to ``slope_range`` (sign: the trend's) and held constant: its gradient
-    is the Newton step, taken by ``optax.sgd(learning_rate)`` (any optax ``optimizer`` may be
-    given). The result is the best evaluation. ``kmp_ratio``: the start
+    the Gauss-Newton form ``0.5 ((ε - target) / s)^2`` with ``s`` held constant: its gradient is
+    the Newton step, taken by ``optax.sgd(learning_rate)`` with steps clipped to
+    ``max_log_step`` in log space (any optax ``optimizer`` may be given). ``s`` is the windowed
+    elasticity ``dε/dlog θ`` at the first step and the secant through the last two crossing
+    runs after (the windowed derivative is the short-time response and underestimates the
+    trend 2-5x: measured), clipped to ``slope_range`` with the trend's sign. The result is the
+    best evaluation. ``kmp_ratio``: the start
     (default: the cell's 0.0762 for ``kmp``). A run that holds to ``eps_max`` (or seeps before
     the compression) counts as ``ε = eps_max`` (or 0) with the derivative of the last run that
     crossed. ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``dt``,
@@ -238,7 +242,15 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
 
     def evaluate_clipped(z):
         e, sl = evaluate(z)
-        return e, np.asarray(sign * np.clip(sign * sl, lo, hi), float)
+        crossed = [t for t in trace if t["run"] == "crossed"]
+        if len(crossed) >= 2:  # secant through the last two crossings (the trend, not the noise)
+            a, b = crossed[-2], crossed[-1]
+            dz = math.log(b["value"]) - math.log(a["value"])
+            if abs(dz) > 1e-3:
+                sl = (b["eps_proxy"] - a["eps_proxy"]) / dz
+        used = float(sign * np.clip(sign * sl, lo, hi))
+        trace[-1]["slope_used"] = used
+        return e, np.asarray(used, float)
 
     def eps_and_slope(z):
         shape = (jax.ShapeDtypeStruct((), z.dtype),) * 2
@@ -252,7 +264,8 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
         e = e + sl * (z - jax.lax.stop_gradient(z))  # value e, derivative sl
         return 0.5 * ((e - target_eps) / jax.lax.stop_gradient(sl)) ** 2
 
-    opt = optimizer if optimizer is not None else optax.sgd(learning_rate)
+    opt = optimizer if optimizer is not None else optax.chain(optax.sgd(learning_rate),
+                                                              optax.clip(max_log_step))
     result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
                  loss_tol=0.5 * (tol / hi) ** 2, step_tol=1e-6)
     crossed = [t for t in trace if t["run"] == "crossed"]
