@@ -228,25 +228,13 @@ def cell_variants():
     ]
 
 
-def run_cell(deadline_s: float = 1e9):
-    import jax
+EXTRA_SEED = 1  # a second seed, fewer variants: is what seed 0 shows noise or trend?
+EXTRA_VARIANTS = ("reference dt/4", "default", "dt*1.5", "speed*2")
 
-    from jaxseep.dem import CellConfig, compress, load_cell
 
-    cfg = CellConfig()
-    cell = load_cell(CELL_SEED, cfg)
-    default_skin, variants = cell_variants()
+def _cell_rows(cell, variants, default_skin, compress):
     rows = []
-    t_all = time.perf_counter()
-    # compile once (default scene) so that the first timed run does not carry it
-    t0 = time.perf_counter()
-    compress(cell, CELL_RATIO, max_chunks=1)
-    warm_s = time.perf_counter() - t0
     for name, dt, v, skin in variants:
-        if time.perf_counter() - t_all > deadline_s:
-            rows.append({"name": name, "dt": dt, "plate_speed": v, "skin": skin,
-                         "error": "skipped: time budget of the suite spent"})
-            continue
         try:
             with _skin(skin):
                 if skin is not None:  # a new scene compiles: warm it first
@@ -256,15 +244,14 @@ def run_cell(deadline_s: float = 1e9):
                 wall = time.perf_counter() - t0
         except Exception as err:
             rows.append({"name": name, "dt": dt, "plate_speed": v, "skin": skin,
-                         "error": f"{type(err).__name__}: {err}"})
+                         "seed": cell.seed, "error": f"{type(err).__name__}: {err}"})
             continue
-        rows.append({"name": name, "dt": dt, "plate_speed": v,
+        rows.append({"name": name, "seed": cell.seed, "dt": dt, "plate_speed": v,
                      "skin": default_skin if skin is None else skin, "status": res.status,
                      "eps_star": res.eps_star, "steps": int(res.steps), "wall_s": wall,
                      "eps": np.asarray(res.eps), "plate_force": np.asarray(res.plate_force)})
-        print(json.dumps({k: rows[-1][k] for k in ("name", "eps_star", "steps", "wall_s")}),
-              flush=True)
-    del jax
+        print(json.dumps({k: rows[-1][k] for k in ("seed", "name", "eps_star", "steps",
+                                                   "wall_s")}), flush=True)
     ref = rows[0]
     for r in rows:
         if "error" in r or "error" in ref:
@@ -277,9 +264,26 @@ def run_cell(deadline_s: float = 1e9):
             if k in r:
                 a = r[k]
                 r[k] = a[:: max(1, a.size // 200)]
-    return {"source": "measured", "kmp_ratio": CELL_RATIO, "seed": CELL_SEED,
-            "config": cfg.as_dict(), "default_skin_um": default_skin, "warmup_compile_s": warm_s,
-            "rows": rows}
+    return rows
+
+
+def run_cell():
+    from jaxseep.dem import CellConfig, compress, load_cell
+
+    cfg = CellConfig()
+    default_skin, variants = cell_variants()
+    out = {"source": "measured", "kmp_ratio": CELL_RATIO, "seed": CELL_SEED,
+           "config": cfg.as_dict(), "default_skin_um": default_skin}
+    for seed, key, vs in ((CELL_SEED, "rows", variants),
+                          (EXTRA_SEED, "rows_seed1", [v for v in variants
+                                                      if v[0] in EXTRA_VARIANTS])):
+        cell = load_cell(seed, cfg)
+        # compile once (default scene) so that the first timed run does not carry it
+        t0 = time.perf_counter()
+        compress(cell, CELL_RATIO, max_chunks=1)
+        out[f"warmup_compile_s_seed{seed}"] = time.perf_counter() - t0
+        out[key] = _cell_rows(cell, vs, default_skin, compress)
+    return out
 
 
 def reuse_cell_convergence():
@@ -366,14 +370,17 @@ def analyse(data):
             "default_rel_error": d[0]["rel_error"] if d else None,
             "default_wall_s": d[0]["wall_s"] if d else None,
             "front": [(_tp_label(r), r["wall_s"], r["rel_error"]) for r in rs if r["on_front"]]})
-    rows = [r for r in data["cell"]["rows"] if "wall_s" in r and not r["name"].startswith("ref")]
-    for key in ("eps_star_error", "curve_error"):
-        rs = [r for r in rows if r.get(key) is not None]
-        if not rs:
-            continue
-        front = _front([(r["wall_s"], r[key]) for r in rs])
-        out["cell"][key] = {"front": [rs[i]["name"] for i in front],
-                            "default_on_front": any(rs[i]["name"] == "default" for i in front)}
+    for rkey, tag in (("rows", ""), ("rows_seed1", "_seed1")):
+        rows = [r for r in data["cell"].get(rkey, []) if "wall_s" in r
+                and not r["name"].startswith("ref")]
+        for key in ("eps_star_error", "curve_error"):
+            rs = [r for r in rows if r.get(key) is not None]
+            if not rs:
+                continue
+            front = _front([(r["wall_s"], r[key]) for r in rs])
+            out["cell"][key + tag] = {
+                "front": [rs[i]["name"] for i in front],
+                "default_on_front": any(rs[i]["name"] == "default" for i in front)}
     return out
 
 
@@ -452,6 +459,17 @@ def plot(data, path):
             if r["name"] == "default":
                 ax.scatter(r["wall_s"], e, s=260, facecolors="none", edgecolors="black",
                            linewidths=2)
+    for key, mk, col in (("eps_star_error", "o", "tab:green"), ("curve_error", "D", "tab:purple")):
+        first = True
+        for r in c.get("rows_seed1", []):
+            if r.get(key) is None or r["name"].startswith("ref"):
+                continue
+            e = max(r[key], 1e-6)
+            ax.scatter(r["wall_s"], e, marker=mk, facecolors="none", edgecolors=col, s=50,
+                       label="seed 1 (hollow)" if first and key == "eps_star_error" else None)
+            first = False
+            ax.annotate(r["name"] + " s1", (r["wall_s"], e), fontsize=7, xytext=(4, -9),
+                        textcoords="offset points", color=col)
     ref = next((r for r in c["rows"] if r["name"].startswith("ref") and "wall_s" in r), None)
     if ref is not None:
         ax.axvline(ref["wall_s"], color="gray", ls=":", lw=1)
@@ -478,7 +496,9 @@ def plot(data, path):
     plt.close(fig)
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, keep_cell: bool = False) -> dict:
+    """The suite. ``keep_cell``: rerun only the three-particle part and keep the cell part of
+    the existing results JSON (measured by this suite earlier; its date is recorded)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -486,7 +506,7 @@ def run(quick: bool = False) -> dict:
 
     t_all = time.perf_counter()
     configs = tp_configs(quick)
-    rounds = 2
+    rounds = 2 if quick else 5
     f64 = [c for c in configs if c["dtype"] == "float64"]
     f32 = [c for c in configs if c["dtype"] == "float32"]
     log(f"{NAME}: three-particle, {len(f64)} float64 settings")
@@ -495,7 +515,11 @@ def run(quick: bool = False) -> dict:
     tp += _worker_f32(f32, rounds) if f32 else []
     shipped = check_shipped(tp)
     log(f"{NAME}: cell ({'reused' if quick else 'measured'})")
-    cell = reuse_cell_convergence() if quick else run_cell()
+    if keep_cell:
+        old = json.loads((results_dir(quick) / f"{NAME}.json").read_text())
+        cell = dict(old["cell"], kept_from_run_of=old["machine"]["date_utc"])
+    else:
+        cell = reuse_cell_convergence() if quick else run_cell()
     data = {"three_particle": tp, "three_particle_shipped_check": shipped, "cell": cell,
             "defaults": {"three_particle": DEFAULT_TP,
                          "cell": {"dt": 0.01, "plate_speed": 0.025, "skin": "0.3 r_max"}},
@@ -515,7 +539,7 @@ def tables(data) -> str:
              f"jaxseep {m.get('git_commit', '?')}" + ("+modified" if m.get(
                  "jaxseep_sources_modified") else ""), "",
              "**Three-particle scene** (Rp = Rm; error of the measured seepage force against "
-             "`analytic.max_seepage`; warm wall time per measurement, min of 2 interleaved "
+             "`analytic.max_seepage`; warm wall time per measurement, min of the interleaved "
              "rounds; * = on the error-cost front of its law and ratio):", "",
              "| law | kmp/kmm | setting | rel. error | wall [s] | first call [s] | steps | "
              "holds | exact in bracket |", "|---|---|---|---|---|---|---|---|---|"]
@@ -528,11 +552,12 @@ def tables(data) -> str:
                      f" | {r['rel_error']:.1e} | {r['wall_s']:.3g} | {r['first_call_s']:.3g} | "
                      f"{r['steps']} | {r['holds']} | {'yes' if r['bracket_contains_exact'] else 'no'} |")
     c = data["cell"]
+    kept = f"; run of {c['kept_from_run_of']}" if c.get("kept_from_run_of") else ""
     lines += ["", f"**Cell scene** (seed {c.get('seed')}, kmp/kmm = {c.get('kmp_ratio')}; "
-              f"{c.get('source')}):", "",
+              f"{c.get('source')}{kept}):", "",
               "| setting | dt [s] | plate [µm/s] | skin [µm] | ε* | abs. error ε* | "
               "F(ε) curve error | steps | wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in c["rows"]:
+    for r in c["rows"] + c.get("rows_seed1", []):
         if "error" in r:
             lines.append(f"| {r['name']} | {r['dt']:g} | {r['plate_speed']:g} | | fails: "
                          f"{r['error'][:80]} | | | | |")
@@ -541,7 +566,8 @@ def tables(data) -> str:
             return "" if x is None else format(x, fmt)
 
         eps = "none" if r["eps_star"] is None else format(r["eps_star"], ".4f")
-        lines.append(f"| {r['name']} | {r['dt']:g} | {r['plate_speed']:g} | "
+        sd = f" (seed {r['seed']})" if r.get("seed", c.get("seed")) != c.get("seed") else ""
+        lines.append(f"| {r['name']}{sd} | {r['dt']:g} | {r['plate_speed']:g} | "
                      f"{f(r.get('skin'), '.3g')} | {eps} | {f(r.get('eps_star_error'), '.4f')} | "
                      f"{f(r.get('curve_error'), '.1e')} | {r['steps']} | {r['wall_s']:.1f} |")
     return "\n".join(lines)
@@ -551,6 +577,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--replot", metavar="JSON")
+    ap.add_argument("--keep-cell", action="store_true",
+                    help="rerun the three-particle part only; keep the cell part of the JSON")
     ap.add_argument("--table", metavar="JSON", help="print the README tables of a result")
     ap.add_argument("--worker-f32", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -575,7 +603,7 @@ def main(argv=None):
         plot(data, Path(a.replot).with_suffix(".png"))
         return 0
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    run(quick=a.quick)
+    run(quick=a.quick, keep_cell=a.keep_cell)
     return 0
 
 
