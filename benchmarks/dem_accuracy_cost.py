@@ -401,11 +401,8 @@ def plot(data, path):
             e = max(r["rel_error"], 1e-9)
             col = colors[r["integrator"]]
             face = col if r["dtype"] == "float64" else "none"
-            lab = f"kmp/kmm={r['ratio']:g}"
             ax.scatter(r["wall_s"], e, marker=markers.get(r["ratio"], "x"), s=45,
-                       facecolors=face, edgecolors=col, alpha=0.85,
-                       label=None if lab in seen else lab)
-            seen.add(lab)
+                       facecolors=face, edgecolors=col, alpha=0.85)
             name = _tp_label(r)
             if name == "DEFAULT":
                 ax.scatter(r["wall_s"], e, s=280, facecolors="none", edgecolors="black",
@@ -440,6 +437,8 @@ def plot(data, path):
                      "blue overdamped, red Verlet; hollow = float32; [ratio] if not 1",
                      fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
+        for ratio, mk in markers.items():
+            ax.scatter([], [], marker=mk, c="gray", s=45, label=f"kmp/kmm={ratio:g}")
         ax.legend(fontsize=7, loc="lower left")
 
     ax = axes[2]
@@ -482,9 +481,10 @@ def plot(data, path):
             "curve: RMS of F(ε) − F_ref(ε) over the common range", fontsize=7,
             transform=ax.transAxes, va="bottom", ha="left", color="gray")
     ax.set_ylabel("error vs reference")
-    ax.set_title(f"cell scene: seed {c.get('seed', 0)}, kmp/kmm={c.get('kmp_ratio', CELL_RATIO)}"
+    ax.set_title(f"cell scene: seed {c.get('seed', 0)}"
+                 f"{' (filled), seed 1 (hollow)' if c.get('rows_seed1') else ''}, kmp/kmm={c.get('kmp_ratio', CELL_RATIO)}"
                  f" ({'measured' if c.get('source') == 'measured' else 'reused'}); "
-                 "black ring: default", fontsize=10)
+                 "ring: default", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     if any(r.get("eps_star_error") is not None for r in c["rows"]):
         ax.legend(fontsize=8, loc="center right")
