@@ -184,7 +184,9 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     ``cell`` (default: the default cell of seed 0) first seeps at ``ε = target_eps``, the others
     fixed, by :func:`fit` on ``(eps_proxy - target)^2`` with the event-time proxy and its
     windowed forward-mode derivative (:func:`jaxseep.dem.eps_proxy_grad`), then verified with the
-    exact detector (:func:`jaxseep.dem.compress` at the fitted value; ``verify=False`` skips it).
+    exact detector (:func:`jaxseep.dem.compress` at the fitted kmp; for the other parameters the
+    exact test run inside the proxy's own scan, which gives the same ε* as ``compress``;
+    ``verify=False`` skips it).
 
     The proxy is evaluated outside ``jit`` (``jax.pure_callback``). On one trajectory ``ε`` is a
     rough function of the parameters (the packing is chaotic: relative changes of 1e-7 in kmp
@@ -280,15 +282,14 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     if verify:
         kw = {k: v for k, v in setup_kw.items() if k in ("plate_speed", "dt", "check_every",
                                                         "relax_time", "law")}
-        target_cell = cell
-        if param in ("rm", "k_cytoplasm"):
-            raise ValueError(f"verify: the exact check supports kmp and kmm, not {param}; "
-                             "pass verify=False")
-        if param == "kmm":
-            target_cell = dataclasses.replace(cell, config=cell.config.replace(kmm=value))
-            ratio = float(setup.params.kmp) / value
-        ref = compress(target_cell, ratio, eps_max=eps_max, **kw)
-        eps_star, status = ref.eps_star, ref.status
+        if param == "kmp":
+            ref = compress(cell, ratio, eps_max=eps_max, **kw)
+            eps_star, status = ref.eps_star, ref.status
+        else:  # only params.<param> changes: the exact detector on the proxy's own trajectory
+            res = final.result
+            eps_star = None if not math.isfinite(final.eps_exact) else final.eps_exact
+            status = ("seeped_before_compression" if bool(res.seeped_before) else
+                      "seeped" if eps_star is not None else "held")
     return EpsCalibration(param=param, value=value, kmp_ratio=ratio, eps_star=eps_star,
                           eps_proxy=final.eps_proxy, target_eps=float(target_eps),
                           steps=result.steps, evaluations=len(trace), converged=result.converged,
