@@ -6,7 +6,9 @@ paper's range (0.0593, 0.0667, 0.0762):
 - the event-time proxy against the exact ``ε*`` of :func:`jaxseep.dem.compress`;
 - the windowed forward-mode derivative (``window=2`` chunks of 250 steps) of the event-time
   proxy with respect to kmp, kmm, Rm against central finite differences of the same windowed
-  proxy (relative step 1e-5), and its reverse-mode counterpart;
+  proxy (relative step 1e-7; 1e-5 and 1e-6 for kmp too: the windowed proxy is smooth only on
+  small scales, finite differences converge to the derivative as the step shrinks), and its
+  reverse-mode counterpart;
 - the full-run derivative (no window) against finite differences at two steps (1e-4, 1e-6):
   the roughness of the per-trajectory derivative (the stress test);
 - float32: the same windowed derivative in single precision;
@@ -78,14 +80,15 @@ def run(quick: bool = False, default_cell: bool = False) -> dict:
         rev = P.eps_proxy_grad(setup, window=2, mode="reverse")
         cut = g.values["cut"]
         pt = {k: g.values[k] for k in ("kmp", "kmm", "rm")}
-        fd = {n: _fd(P, setup, pt, n, 1e-5, cut) for n in pt}
+        fd = {n: _fd(P, setup, pt, n, 1e-7, cut) for n in pt}
+        fd_steps = {f"h={h:g}": _fd(P, setup, pt, "kmp", h, cut) for h in (1e-5, 1e-6)}
         full = P.eps_proxy_grad(setup)
         fd_full = {f"h={h:g}": _fd(P, setup, pt, "kmp", h, -1) for h in (1e-4, 1e-6)}
         row = {"kmp_ratio": ratio, "eps_star_exact": ref.eps_star, "eps_proxy": g.eps_proxy,
                "eps_margin": g.eps_margin, "margin_max": float(g.result.margin_max),
                "check_resolution": setup.eps_per_interval, "cut_chunk": cut,
                "d_eps_window_fwd": g.d_eps_proxy, "d_eps_window_rev": rev.d_eps_proxy,
-               "d_eps_window_fd": fd,
+               "d_eps_window_fd": fd, "d_eps_window_fd_kmp_larger_steps": fd_steps,
                "fd_rel_err": {n: abs(g.d_eps_proxy[n] / fd[n] - 1) for n in fd},
                "rev_fwd_rel_diff": {n: abs(rev.d_eps_proxy[n] / g.d_eps_proxy[n] - 1)
                                     for n in fd},
