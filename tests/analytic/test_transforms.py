@@ -29,25 +29,28 @@ def test_vmap_over_one_field_broadcasts_the_others(law):
     np.testing.assert_allclose(out, direct, rtol=1e-14)
 
 
-@pytest.mark.parametrize("field", ["force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta"])
-def test_jacfwd_equals_grad_for_every_output_and_field(law, field):
-    def out(p):
-        return getattr(analytic.max_seepage(p, law), field)
+def test_jacrev_equals_jacfwd_for_every_output_and_field(law):
+    """Reverse mode (what ``grad`` uses) and forward mode agree for all outputs and fields,
+    single and batched; compared as elasticities ``p * d out/dp`` to round-off of ``|out|``."""
 
-    # compared as elasticities p * d out/dp, to round-off relative to |out|
+    def outputs(p):
+        return analytic.max_seepage(p, law)[:-1]  # all but `converged`
+
     single = analytic.Params(*[x[1] for x in BATCH])
-    scale = abs(float(out(single)))
-    g = jax.grad(out)(single)
-    j = jax.jacfwd(out)(single)
-    for a, b, p in zip(g, j, single):
-        assert np.isfinite(float(a))
-        np.testing.assert_allclose(a * p, b * p, rtol=1e-12, atol=1e-13 * scale)
-    # batched: the Jacobian of the batch is diagonal in the batch index
-    jb = jax.jacfwd(lambda p: out(p))(BATCH)
-    gb = jax.vmap(jax.grad(out))(BATCH)
-    scale = np.abs(np.asarray(out(BATCH)))
-    for a, b, p in zip(jb, gb, BATCH):
-        np.testing.assert_allclose(jnp.diagonal(a) * p, b * p, rtol=1e-12, atol=1e-13 * scale.max())
+    values = outputs(single)
+    rev = jax.jacrev(outputs)(single)
+    fwd = jax.jacfwd(outputs)(single)
+    for v, r_out, f_out in zip(values, rev, fwd):
+        for r, f, p in zip(r_out, f_out, single):
+            assert np.isfinite(float(r))
+            np.testing.assert_allclose(r * p, f * p, rtol=1e-12, atol=1e-13 * abs(float(v)))
+    # batched: the Jacobian of the batch is diagonal in the batch index, and is vmap(grad)
+    jb = jax.jacfwd(outputs)(BATCH)
+    gb = jax.vmap(jax.jacrev(outputs))(BATCH)
+    for v, j_out, g_out in zip(outputs(BATCH), jb, gb):
+        scale = float(jnp.max(jnp.abs(v)))
+        for j, g, p in zip(j_out, g_out, BATCH):
+            np.testing.assert_allclose(jnp.diagonal(j) * p, g * p, rtol=1e-12, atol=1e-13 * scale)
 
 
 def test_location_derivatives_match_central_differences(law):
