@@ -84,7 +84,7 @@ def _calibrate_eps(args) -> int:
 
 
 def register(subparsers) -> None:
-    from jaxseep.analytic._cli import _pore_count
+    from jaxseep.analytic._cli import add_params_arguments
 
     p = subparsers.add_parser(
         "calibrate",
@@ -102,19 +102,7 @@ def register(subparsers) -> None:
                         help="DEM: the ε at which the default cell should first seep")
     p.add_argument("--param", default="kmp", choices=("kmp", "kmm", "rm", "rp"),
                    help="the parameter to calibrate (default kmp; --target-eps: kmp or kmm)")
-    p.add_argument("--kmp", type=positive_float("kmp"), default=None,
-                   help="probe-membrane contact stiffness [force/length^2], e.g. 1e5 (N/m^2)")
-    p.add_argument("--kmm", type=positive_float("kmm"), default=None,
-                   help="membrane tensile stiffness [force/length^2], e.g. 1e5 (N/m^2)")
-    p.add_argument("--rm", type=positive_float("rm"), default=None,
-                   help="membrane particle radius [length], e.g. 1e-6 (m)")
-    p.add_argument("--rp", type=positive_float("rp"), default=None,
-                   help="probe particle radius [length], e.g. 1e-6 (m)")
-    p.add_argument("--law", default="linear", choices=("linear", "hertz"),
-                   help="contact law: linear (15) or hertz (17) (default: linear)")
-    p.add_argument("--pore", type=_pore_count, default=2,
-                   help="membrane particles around the gap: 2 = the paper's 2D problem, "
-                   "n >= 3 = a 3D pore (default: 2)")
+    add_params_arguments(p, required=False, json_flag=False)
     dem = p.add_argument_group("DEM (--target-eps)")
     dem.add_argument("--kmp-ratio", type=positive_float("kmp-ratio"), default=None,
                      help="starting kmp/kmm (default 0.0762)")

@@ -112,19 +112,7 @@ def shard_map_batch(fn: Callable, *arrays, mesh: Optional[Mesh] = None):
     strips the padding from every output leaf. ``fn`` maps arrays of shape ``(B, ...)`` to a
     pytree of arrays with leading dimension ``B``; XLA partitions it along the batch.
     """
-    mesh = batch_mesh() if mesh is None else mesh
-    n_dev = mesh.devices.size
-    n = int(np.shape(arrays[0])[0])
-    pad = (-n) % n_dev
-    sharding = NamedSharding(mesh, PartitionSpec("batch"))
-
-    def place(a):
-        a = jnp.asarray(a)
-        if pad:
-            a = jnp.concatenate([a, jnp.repeat(a[:1], pad, axis=0)], axis=0)
-        return jax.device_put(a, sharding)
-
-    placed = [place(a) for a in arrays]
+    placed, n = shard_tree_batch(list(arrays), mesh)
     out = fn(*placed)
     return jax.tree_util.tree_map(lambda x: x[:n], out)
 

@@ -9,22 +9,23 @@ _UNITS = {"force": "force", "f_mp": "force", "f_resist": "force", "y": "length",
           "a_mp": "length", "a_mm": "length", "cos_beta": ""}
 
 
-def add_params_arguments(parser) -> None:
-    """``--kmp --kmm --rm --rp --law``, shared by every analytic subcommand."""
-    parser.add_argument("--kmp", type=positive_float("kmp"), required=True,
+def add_params_arguments(parser, *, required: bool = True, json_flag: bool = True) -> None:
+    """``--kmp --kmm --rm --rp --law --pore [--json]``, shared by the analytic subcommands."""
+    parser.add_argument("--kmp", type=positive_float("kmp"), required=required, default=None,
                         help="probe-membrane contact stiffness [force/length^2], e.g. 1e5 (N/m^2)")
-    parser.add_argument("--kmm", type=positive_float("kmm"), required=True,
+    parser.add_argument("--kmm", type=positive_float("kmm"), required=required, default=None,
                         help="membrane tensile stiffness [force/length^2], e.g. 1e5 (N/m^2)")
-    parser.add_argument("--rm", type=positive_float("rm"), required=True,
+    parser.add_argument("--rm", type=positive_float("rm"), required=required, default=None,
                         help="membrane particle radius [length], e.g. 1e-6 (m)")
-    parser.add_argument("--rp", type=positive_float("rp"), required=True,
+    parser.add_argument("--rp", type=positive_float("rp"), required=required, default=None,
                         help="probe particle radius [length], e.g. 1e-6 (m)")
     parser.add_argument("--law", default="linear", choices=("linear", "hertz"),
                         help="contact law: linear (15) or hertz (17) (default: linear)")
     parser.add_argument("--pore", type=_pore_count, default=2,
                         help="membrane particles around the gap: 2 = the paper's 2D problem, "
                         "n >= 3 = a 3D pore (a ring of n particles) (default: 2)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    if json_flag:
+        parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _pore_count(text: str) -> int:
