@@ -152,15 +152,7 @@ class CheckpointError(ValueError):
     """A checkpoint or cell file that cannot be used (corrupt, truncated or mismatched)."""
 
 
-def _digest_npz(arrays: dict) -> str:
-    h = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        h.update(name.encode())
-        h.update(str(a.dtype).encode())
-        h.update(str(a.shape).encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
+_digest_npz = _digest  # one content hash for states, cells and checkpoints
 
 
 def save_npz(path, kind: str, meta: dict, arrays: dict) -> Path:
