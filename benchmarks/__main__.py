@@ -39,6 +39,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (whole run < 5 min)")
     ap.add_argument("--only", action="append", metavar="NAME", help="run only this suite (repeatable)")
+    ap.add_argument("--all", action="store_true",
+                    help="also run the experiment scripts found in benchmarks/ (cell_*, proxies_*: "
+                    "long; each is also runnable as python -m benchmarks.NAME)")
     ap.add_argument("--list", action="store_true", help="list the registered suites and exit")
     args = ap.parse_args(argv)
 
@@ -48,7 +51,12 @@ def main(argv=None) -> int:
         for s in list(SUITES) + [s for s in avail if s not in SUITES]:
             print(f"{s}{'' if s in avail else '  (module not present)'}")
         return 0
-    names = list(args.only) if args.only else _available()
+    if args.only:
+        names = list(args.only)
+    elif args.all:
+        names = _available()
+    else:  # the registered suites: the evidence of the README, --quick in < 5 min
+        names = [s for s in SUITES if s in _available()]
     unknown = [n for n in names if n not in _available()]
     if unknown:
         print(f"--only: no such suite {unknown}; present: {_available()}", file=sys.stderr)
