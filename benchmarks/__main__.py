@@ -20,6 +20,7 @@ SUITES = (
     "analytic_speed_accuracy",
     "dem_accuracy_cost",
     "dem_speed",
+    "dem_scaling",
 )
 
 
