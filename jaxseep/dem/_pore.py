@@ -25,7 +25,7 @@ from jaxseep.contact import get_law
 from jaxseep.dem._detect import in_equilibrium
 from jaxseep.dem._integrate import critical_dt
 from jaxseep.dem._neighbors import all_pairs
-from jaxseep.dem._protocols import SeepageMeasurement, bracket_seepage_force
+from jaxseep.dem._protocols import SeepageMeasurement, bracket_seepage_force, check_inputs
 from jaxseep.dem._scene import Params, make_scene
 from jaxseep.dem._state import CYTOPLASM, MEMBRANE, make_state
 
@@ -88,10 +88,7 @@ def pore_seepage(kmp, kmm, rm, rp, n: int, law="linear", *, rtol: float = 1e-3, 
     result is the probe's height above the ring plane at the largest held load, ``a_mm`` the
     radial opening of the ring, ``a_mp`` the probe–membrane overlap.
     """
-    for name, value in (("kmp", kmp), ("kmm", kmm), ("rm", rm), ("rp", rp)):
-        v = float(value)
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: must be positive and finite, got {value!r}")
+    check_inputs(kmp, kmm, rm, rp)
     t0 = time.perf_counter()
     kmp, kmm, rm, rp = float(kmp), float(kmm), float(rm), float(rp)
     f_unit = kmm * rm * rm

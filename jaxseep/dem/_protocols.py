@@ -65,6 +65,14 @@ def _geometry(state, rm, rp):
     return Y, float(rm + rp - dist), float(a_mm)
 
 
+def check_inputs(kmp, kmm, rm, rp) -> None:
+    """``ValueError`` naming the first of ``kmp, kmm, rm, rp`` that is not positive and finite."""
+    for name, value in (("kmp", kmp), ("kmm", kmm), ("rm", rm), ("rp", rp)):
+        v = float(value)
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: must be positive and finite, got {value!r}")
+
+
 def bracket_seepage_force(scene, params, state, *, until, seeped, start_load: float, rtol: float,
                           points: int, max_steps: int, chunk_steps: int,
                           progress: Optional[Callable[[str], None]] = None,
@@ -142,10 +150,7 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
         raise ValueError(f"rtol: must lie in (0, 1), got {rtol}")
     if points < 1:
         raise ValueError(f"points: must be at least 1, got {points}")
-    for name, value in (("kmp", kmp), ("kmm", kmm), ("rm", rm), ("rp", rp)):
-        v = float(value)
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: must be positive and finite, got {value!r}")
+    check_inputs(kmp, kmm, rm, rp)
     t0 = time.perf_counter()
     # nondimensional inside (lengths in rm, forces in kmm rm^2), dimensional outside
     kmp, kmm, rm, rp = float(kmp), float(kmm), float(rm), float(rp)
