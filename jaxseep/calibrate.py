@@ -26,7 +26,8 @@ import optax
 from jaxseep import analytic
 from jaxseep.analytic._params import check_law
 
-__all__ = ["FitResult", "fit", "calibrate_max_seepage", "EpsCalibration", "calibrate_eps_star"]
+__all__ = ["FitResult", "fit", "calibrate_max_seepage", "EpsCalibration", "calibrate_eps_star",
+           "TableFit", "fit_eps_table", "TABLE_PARAMS"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -295,3 +296,266 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
                           steps=result.steps, evaluations=len(trace), converged=result.converged,
                           status=status, history=result.history, trace=trace,
                           wall_time_s=time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------------
+# DEM calibration to a table: one unstated parameter against the paper's (kmp/kmm, ε*) table
+
+
+@dataclasses.dataclass(frozen=True)
+class TableFit:
+    """:func:`fit_eps_table`: ``param``, its ``start`` and fitted ``value`` (nN/µm^2); the table
+    (``ratios``, ``targets``) and the ``seeds``; per seed and ratio (lists ``[seed][ratio]``) the
+    event-time proxy at the start (``eps_proxy_start``) and at the fitted value
+    (``eps_proxy``), the exact detector's ε* on the proxy's own trajectory at the start
+    (``eps_exact_start``) and ε* of a full :func:`jaxseep.dem.compress` at the fitted value
+    (``eps_star``, the verification; None where a run held to ``eps_max`` or where
+    ``verify=False``), with its ``status``; ``rms_*``/``max_dev_*`` [ε]: root mean square over
+    the (seed, ratio) members and largest absolute deviation of the seed mean from the
+    target, of the proxy at the start and at the fitted value and of the exact ε* at both
+    (a run that held counts as ``eps_max``, one that seeped before the compression as 0);
+    ``history``: the loss (mean of ``(eps_proxy - target)^2`` over the members) of each
+    optimiser step; ``trace``: every evaluation (value, loss, proxies, slopes); ``steps``,
+    ``evaluations``, ``converged``, ``wall_time_s`` (``verify_time_s`` of it for the exact
+    runs)."""
+
+    param: str
+    start: float
+    value: float
+    ratios: List[float]
+    targets: List[float]
+    seeds: List[int]
+    eps_max: float
+    eps_proxy_start: List[List[Optional[float]]]
+    eps_proxy: List[List[Optional[float]]]
+    eps_exact_start: List[List[Optional[float]]]
+    eps_star: Optional[List[List[Optional[float]]]]
+    status: Optional[List[List[str]]]
+    rms_proxy_start: float
+    rms_proxy: float
+    rms_exact_start: float
+    rms_exact: Optional[float]
+    max_dev_proxy_start: float
+    max_dev_proxy: float
+    max_dev_exact_start: float
+    max_dev_exact: Optional[float]
+    steps: int
+    evaluations: int
+    converged: bool
+    history: List[float]
+    trace: List[dict]
+    wall_time_s: float
+    verify_time_s: float
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+#: Parameters of :func:`fit_eps_table`: the stiffnesses the paper does not state (SPEC §2),
+#: fields of both :class:`jaxseep.dem.Params` and :class:`jaxseep.dem.CellConfig`.
+TABLE_PARAMS = ("k_cytoplasm", "k_membrane", "k_wall")
+
+
+def _table_stats(eps, targets, eps_max):
+    """rms over the members and max |seed mean - target| (None -> eps_max: a run that held)."""
+    a = np.array([[eps_max if v is None else v for v in row] for row in eps], float)
+    t = np.asarray(targets, float)
+    return (float(np.sqrt(np.mean((a - t) ** 2))),
+            float(np.max(np.abs(np.mean(a, axis=0) - t))))
+
+
+def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seeds=(0, 1),
+                  config=None, init: Optional[float] = None, max_steps: int = 4,
+                  window: int = 2, learning_rate: float = 1.0, max_log_step: float = 0.2,
+                  slope_range=(0.05, 2.0), tol: float = 0.01, eps_max: float = 0.8,
+                  verify: bool = True, optimizer: Optional[optax.GradientTransformation] = None,
+                  log: Optional[Callable[[str], None]] = None, **setup_kw) -> TableFit:
+    """Fit one unstated DEM parameter (``param``: ``k_cytoplasm`` by default, the
+    cytoplasm-cytoplasm contact stiffness; ``k_membrane``, ``k_wall``) to a table of
+    ``(kmp/kmm, ε*)`` (default: the paper's, :data:`jaxseep.dem.PAPER_TABLE`, SPEC §2) over the
+    cells of ``seeds`` (``config``: their :class:`~jaxseep.dem.CellConfig`, default the default
+    cell), by :func:`fit` (optax, log space) on the mean over the (seed, ratio) members of
+    ``(eps_proxy - target)^2``, then verified with the exact detector: a full
+    :func:`jaxseep.dem.compress` of every member at the fitted value (``verify=False`` skips).
+
+    Each evaluation runs the event-time proxy of every member and its windowed forward-mode
+    derivative with respect to ``param`` (:func:`jaxseep.dem.eps_proxy_grad`, ``window``
+    chunks; one member after another: the derivative has no batched form). As in
+    :func:`calibrate_eps_star`, one trajectory's ε is rough at small parameter scales and the
+    windowed derivative is the short-time response (it underestimates the trend), so the step is
+    Gauss-Newton: the gradient handed to the optimiser is ``mean(r J) / mean(J^2)`` (residuals
+    ``r``, elasticities ``J = dε/dlog θ``: the windowed derivative at the first evaluation, the
+    secant through the member's last two crossing runs after; ``|J|`` clipped to
+    ``slope_range``), taken by ``optax.sgd(learning_rate)`` clipped to ``max_log_step`` (or
+    ``optimizer``); the loss value is the plain mean square. A member that holds to
+    ``eps_max`` counts as ``ε = eps_max``, one that seeps during the relaxation as 0 (its
+    ``J``: its last crossing run's, else the mean of the others'). The result is the best
+    evaluation. ``tol``: stop when the rms of the proxy is below it. ``setup_kw``:
+    :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``dt``, ``check_every``,
+    ``relax_time``, ``law``); the verification uses the same protocol. Cost: per evaluation
+    about three plain runs per member (the run that finds the crossing, the run up to the
+    window, the differentiated window).
+    """
+    from jaxseep.dem import _proxies as P
+    from jaxseep.dem._cell import PAPER_TABLE, CellConfig, compress, load_cell
+
+    t0 = time.perf_counter()
+    say = log or (lambda s: None)
+    if param not in TABLE_PARAMS:
+        raise ValueError(f"param: must be one of {TABLE_PARAMS}, got {param!r}")
+    if ratios is None and targets is None:
+        ratios, targets = list(PAPER_TABLE), list(PAPER_TABLE.values())
+    if ratios is None or targets is None:
+        raise ValueError("ratios: give both ratios and targets, or neither (the paper's table)")
+    ratios = [float(r) for r in ratios]
+    targets = [float(t) for t in targets]
+    if not ratios or not all(math.isfinite(r) and r > 0 for r in ratios):
+        raise ValueError(f"ratios: must be a non-empty sequence of positive numbers, got {ratios!r}")
+    if not (isinstance(eps_max, (int, float)) and 0 < eps_max < 1):
+        raise ValueError(f"eps_max: must lie in (0, 1), got {eps_max!r}")
+    if len(targets) != len(ratios) or not all(0 < t < eps_max for t in targets):
+        raise ValueError(f"targets: must be one ε in (0, eps_max={eps_max}) per ratio, "
+                         f"got {targets!r}")
+    seeds = list(seeds)
+    if not seeds or not all(isinstance(s, (int, np.integer)) and s >= 0 for s in seeds):
+        raise ValueError(f"seeds: must be a non-empty sequence of non-negative integers, "
+                         f"got {seeds!r}")
+    if init is not None and not (isinstance(init, (int, float)) and math.isfinite(init)
+                                 and init > 0):
+        raise ValueError(f"init: must be positive and finite, got {init!r}")
+    if not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ValueError(f"max_steps: must be a positive integer, got {max_steps!r}")
+    if not (isinstance(window, int) and window >= 1):
+        raise ValueError(f"window: must be a positive integer, got {window!r}")
+    lo, hi = (float(v) for v in slope_range)
+    if not (0 < lo < hi):
+        raise ValueError(f"slope_range: must be (lo, hi) with 0 < lo < hi, got {slope_range!r}")
+    config = CellConfig() if config is None else config
+    cells = [load_cell(int(s), config) for s in seeds]
+    setups = [[P.proxy_setup(c, r, eps_max=eps_max, **setup_kw) for r in ratios] for c in cells]
+    start = float(P._theta_values(setups[0][0], (param,))[0]) if init is None else float(init)
+    tgt = np.asarray(targets, float)
+    trace: List[dict] = []
+    cache: Dict[float, tuple] = {}
+    n_s, n_r = len(seeds), len(ratios)
+
+    def slopes_for(value, eps, raw, ok):
+        """The elasticities used: the secant through each member's last two crossing runs
+        (``ok``: crossed in both; after the first evaluation), else the windowed derivative;
+        missing ones: the mean of the others; magnitudes clipped to ``slope_range``."""
+        J = np.array(raw, float)
+        if trace:
+            prev = trace[-1]
+            dz = math.log(value) - math.log(prev["value"])
+            if abs(dz) > 1e-3:
+                sec = (eps - np.asarray(prev["eps_proxy"], float)) / dz
+                J = np.where(ok & np.isfinite(sec), sec, J)
+        bad = ~np.isfinite(J)
+        if bad.all():  # no derivative at all: the sign of the trend only
+            J = np.full_like(J, -0.5 if param == "k_cytoplasm" else 0.5)
+        elif bad.any():
+            J = np.where(bad, np.mean(J[~bad]), J)
+        mag = np.clip(np.abs(J), lo, hi)
+        return np.where(J < 0, -mag, mag)
+
+    def evaluate(z):
+        value = float(np.exp(z))
+        if value in cache:
+            return cache[value]
+        te = time.perf_counter()
+        eps = np.full((n_s, n_r), np.nan)
+        raw = np.full((n_s, n_r), np.nan)
+        exact = [[None] * n_r for _ in range(n_s)]
+        runs = [[""] * n_r for _ in range(n_s)]
+        for i in range(n_s):
+            for j in range(n_r):
+                g = P.eps_proxy_grad(setups[i][j], (param,), theta={param: value}, window=window)
+                if bool(g.result.seeped_before):
+                    eps[i, j], runs[i][j] = 0.0, "seeped_before_compression"
+                elif not math.isfinite(g.eps_proxy):
+                    eps[i, j], runs[i][j] = eps_max, "held"
+                else:
+                    eps[i, j], runs[i][j] = g.eps_proxy, "crossed"
+                    raw[i, j] = g.d_eps_proxy[param] * value
+                exact[i][j] = float(g.eps_exact) if math.isfinite(g.eps_exact) else None
+        ok = np.array([[u == "crossed" for u in row] for row in runs])
+        if trace:
+            ok = ok & np.array([[u == "crossed" for u in row] for row in trace[-1]["runs"]])
+        J = slopes_for(value, eps, raw, ok)
+        r = eps - tgt
+        loss = float(np.mean(r ** 2))
+        step = float(np.mean(r * J) / np.mean(J ** 2))
+        trace.append({"value": value, "loss": loss, "rms": math.sqrt(loss),
+                      "eps_proxy": eps.tolist(), "runs": runs, "eps_exact_same_run": exact,
+                      "d_eps_dlog_window": [[None if not math.isfinite(v) else float(v)
+                                             for v in row] for row in raw],
+                      "slope_used": J.tolist(), "gauss_newton_dlog": -step,
+                      "wall_time_s": time.perf_counter() - te})
+        say(f"fit_eps_table: {param} = {value:.6g}: rms {math.sqrt(loss):.4f}, proxy "
+            f"{np.round(eps.mean(axis=0), 3).tolist()} ({time.perf_counter() - te:.0f} s)")
+        out = (np.asarray(loss, float), np.asarray(step, float))
+        cache[value] = out
+        return out
+
+    def loss_and_step(z):
+        shape = (jax.ShapeDtypeStruct((), z.dtype),) * 2
+        return jax.pure_callback(evaluate, shape, z)
+
+    def loss(values):
+        # value: the mean square; gradient in log space: the Gauss-Newton step mean(rJ)/mean(J^2)
+        z = jnp.log(values[param])
+        zs = jax.lax.stop_gradient(z)
+        mse, step = loss_and_step(zs)
+        return mse + jax.lax.stop_gradient(step) * (z - zs)
+
+    opt = optimizer if optimizer is not None else optax.chain(optax.sgd(learning_rate),
+                                                              optax.clip(max_log_step))
+    result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps, loss_tol=tol ** 2,
+                 step_tol=1e-6)
+    best = min(trace, key=lambda t: t["loss"])
+    first = trace[0]
+    value = best["value"]
+
+    def col(rows):
+        return [[None if v is None else float(v) for v in row] for row in rows]
+
+    eps_start = col(first["eps_proxy"])
+    eps_best = col(best["eps_proxy"])
+    ex_start = first["eps_exact_same_run"]
+    rms_ps, max_ps = _table_stats(eps_start, targets, eps_max)
+    rms_p, max_p = _table_stats(eps_best, targets, eps_max)
+
+    def exact_or(ex, runs):
+        return [[0.0 if u == "seeped_before_compression" else v for v, u in zip(er, ur)]
+                for er, ur in zip(ex, runs)]
+
+    rms_xs, max_xs = _table_stats(exact_or(ex_start, first["runs"]), targets, eps_max)
+    eps_star = status = None
+    rms_x = max_x = None
+    tv = time.perf_counter()
+    if verify:
+        kw = {k: v for k, v in setup_kw.items() if k in ("plate_speed", "dt", "check_every",
+                                                        "relax_time", "law")}
+        eps_star, status = [], []
+        for cell in cells:
+            fitted = dataclasses.replace(cell, config=cell.config.replace(**{param: value}))
+            row, srow = [], []
+            for ratio in ratios:
+                ref = compress(fitted, ratio, eps_max=eps_max, **kw)
+                row.append(None if ref.eps_star is None else float(ref.eps_star))
+                srow.append(ref.status)
+            eps_star.append(row)
+            status.append(srow)
+        say(f"fit_eps_table: exact ε* at {param} = {value:.6g}: "
+            f"{[[None if v is None else round(v, 3) for v in row] for row in eps_star]}")
+        rms_x, max_x = _table_stats(exact_or(eps_star, status), targets, eps_max)
+    verify_time = time.perf_counter() - tv
+    return TableFit(param=param, start=start, value=value, ratios=ratios, targets=targets,
+                    seeds=[int(s) for s in seeds], eps_max=float(eps_max),
+                    eps_proxy_start=eps_start, eps_proxy=eps_best, eps_exact_start=ex_start,
+                    eps_star=eps_star, status=status, rms_proxy_start=rms_ps, rms_proxy=rms_p,
+                    rms_exact_start=rms_xs, rms_exact=rms_x, max_dev_proxy_start=max_ps,
+                    max_dev_proxy=max_p, max_dev_exact_start=max_xs, max_dev_exact=max_x,
+                    steps=result.steps, evaluations=len(trace), converged=result.converged,
+                    history=result.history, trace=trace,
+                    wall_time_s=time.perf_counter() - t0, verify_time_s=verify_time)

@@ -1,0 +1,161 @@
+"""Fit of an unstated DEM parameter to the paper's table of (kmp/kmm, ε*) (SPEC §2, issue 6).
+
+:func:`jaxseep.calibrate.fit_eps_table` fits the cytoplasm-cytoplasm contact stiffness
+``k_cytoplasm`` (not given by the paper; the default cell uses 0.245 nN/µm^2) so that the
+event-time proxy of ε* matches the paper's six (kmp/kmm, ε*) pairs, through the package's optax
+loop (log space, Gauss-Newton steps from the windowed forward-mode derivatives and secants), then
+verifies the fitted value with the exact detector (a full :func:`jaxseep.dem.compress` of every
+member). Default cell, the shipped protocol (plate 0.025 µm/s, dt 0.01 s), ``eps_max`` 0.8 (so a
+ratio may rise above the paper's 0.63).
+
+Budget: the whole run must finish in about 25 min on the 2-core machine of this project, so one
+seed (seed 0) and ``--steps`` optimiser steps (default 3: four proxy evaluations of the six
+ratios, each with its windowed derivative, then six exact runs). One seed is a single
+trajectory per ratio: its ε* differs from the 8-seed mean of ``results/cell_eps_star.json`` by
+up to ~0.05 (the seed spread), so the fit is of seed 0's curve, not of the ensemble mean.
+
+Writes ``results/proxies_fit_table.json`` and ``.png`` (ε* against kmp/kmm: the paper, seed 0
+before and after the fit, the 8-seed mean before). ``--quick``: the reduced cell, plate at
+0.25 µm/s, two ratios, one step (written under ``results/quick/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+
+def _figure(fit, ref, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    r = np.asarray(fit["ratios"])
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    a = ax[0]
+    a.plot(r, fit["targets"], "k^-", label="paper (SPEC §2)", zorder=5)
+
+    def num(rows):
+        return np.array([[np.nan if v is None else v for v in row] for row in rows], float)
+
+    seeds = fit["seeds"]
+    lab = f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
+    a.plot(r, np.nanmean(num(fit["eps_exact_start"]), axis=0), "o--", color="C0",
+           label=f"before: {fit['param']} = {fit['start']:.4g} (exact, {lab})")
+    if fit["eps_star"] is not None:
+        a.plot(r, np.nanmean(num(fit["eps_star"]), axis=0), "s-", color="C3",
+               label=f"after: {fit['param']} = {fit['value']:.4g} (exact, {lab})")
+    a.plot(r, np.nanmean(num(fit["eps_proxy"]), axis=0), "x", color="C3", ms=8,
+           label="after: event-time proxy")
+    if ref is not None:
+        a.errorbar(ref["ratios"], ref["mean"], yerr=ref["std"], fmt=".", color="0.6",
+                   capsize=2, label=f"before: mean ± sd of {ref['n_seeds']} seeds (cell_eps_star)")
+    a.set_xlabel("kmp / kmm")
+    a.set_ylabel("ε*")
+    a.set_ylim(0, 0.85)
+    a.legend(fontsize=7, loc="lower right")
+    rms0, rms1 = fit["rms_exact_start"], fit["rms_exact"]
+    a.set_title(f"fit of {fit['param']}: rms {rms0:.3f} -> "
+                f"{'?' if rms1 is None else f'{rms1:.3f}'} (exact ε*)", fontsize=9)
+    b = ax[1]
+    tr = fit["trace"]
+    b.plot([t["value"] for t in tr], [t["rms"] for t in tr], "o-")
+    for i, t in enumerate(tr):
+        b.annotate(str(i), (t["value"], t["rms"]), fontsize=7, xytext=(3, 3),
+                   textcoords="offset points")
+    b.set_xlabel(f"{fit['param']} [nN/µm²] (evaluation number beside the point)")
+    b.set_ylabel("rms(event-time proxy - paper)")
+    b.set_title("the optimiser's evaluations", fontsize=9)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _reference():
+    """The 8-seed exact ε* at the start value (results/cell_eps_star.json), for context."""
+    from benchmarks._common import RESULTS
+
+    p = RESULTS / "cell_eps_star.json"
+    if not p.exists():
+        return None
+    d = json.loads(p.read_text())
+    rows = d["rows"]
+    return {"ratios": [row["kmp_ratio"] for row in rows],
+            "mean": [row["eps_star_mean"] for row in rows],
+            "std": [row["eps_star_std"] for row in rows], "n_seeds": len(d["seeds"]),
+            "seed0": [row["eps_star_all"][0] for row in rows]}
+
+
+def run(quick: bool = False, steps: int = 3, seeds=(0,)) -> dict:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks._common import log, results_dir, write_json
+    from jaxseep.calibrate import fit_eps_table
+    from jaxseep.dem import PAPER_TABLE, CellConfig
+
+    if quick:
+        config, kw = CellConfig.small(), dict(plate_speed=0.25, eps_max=0.7)
+        ratios, steps = [0.0593, 0.0762], 1
+        targets = [PAPER_TABLE[r] for r in ratios]
+    else:
+        config, kw = CellConfig(), dict(plate_speed=0.025, eps_max=0.8)
+        ratios, targets = list(PAPER_TABLE), list(PAPER_TABLE.values())
+    t0 = time.perf_counter()
+    res = fit_eps_table("k_cytoplasm", ratios=ratios, targets=targets, seeds=tuple(seeds),
+                        config=config, max_steps=steps, log=log, **kw)
+    fit = res.as_dict()
+    ref = None if quick else _reference()
+
+    def mean(rows, j):
+        vals = [row[j] for row in rows if row[j] is not None]
+        return sum(vals) / len(vals) if vals else None
+
+    table = []
+    for j, (ratio, target) in enumerate(zip(ratios, targets)):
+        row = {"kmp_ratio": ratio, "paper": target,
+               "eps_exact_before": mean(fit["eps_exact_start"], j),
+               "eps_proxy_before": mean(fit["eps_proxy_start"], j),
+               "eps_proxy_after": mean(fit["eps_proxy"], j),
+               "eps_exact_after": None if fit["eps_star"] is None else mean(fit["eps_star"], j)}
+        for k in ("before", "after"):
+            v = row[f"eps_exact_{k}"]
+            row[f"deviation_{k}"] = None if v is None else v - target
+        table.append(row)
+    summary = {
+        "param": res.param, "start": res.start, "fitted": res.value,
+        "relative_change": res.value / res.start - 1.0,
+        "rms_exact_before": res.rms_exact_start, "rms_exact_after": res.rms_exact,
+        "max_dev_exact_before": res.max_dev_exact_start, "max_dev_exact_after": res.max_dev_exact,
+        "rms_proxy_before": res.rms_proxy_start, "rms_proxy_after": res.rms_proxy,
+        "steps": res.steps, "evaluations": res.evaluations,
+        "fit_wall_time_s": res.wall_time_s - res.verify_time_s,
+        "verify_wall_time_s": res.verify_time_s}
+    out = {
+        "what": "fit of k_cytoplasm (cytoplasm-cytoplasm contact stiffness, unstated by the paper) "
+                "to the paper's (kmp/kmm, eps*) table through jaxseep.calibrate.fit_eps_table",
+        "cell": "CellConfig.small()" if quick else "CellConfig() (default cell)",
+        "protocol": kw,
+        "budget": (f"{len(seeds)} seed(s) {list(seeds)}, {steps} optimiser step(s) "
+                   f"({res.evaluations} evaluations of {len(ratios)} ratios), then "
+                   f"{len(seeds) * len(ratios)} exact compress runs: sized to finish in about "
+                   "25 min on this 2-core machine (more seeds would fit the ensemble mean, "
+                   "fewer trajectories fit one seed's curve)"),
+        "summary": summary, "table": table, "reference_8_seeds_before": ref, "fit": fit,
+        "wall_time_s": time.perf_counter() - t0}
+    write_json("proxies_fit_table", out, quick=quick)
+    _figure(fit, ref, results_dir(quick) / "proxies_fit_table.png")
+    log(json.dumps(summary))
+    return out
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--seeds", type=int, default=1, help="number of seeds (0, 1, ...)")
+    a = ap.parse_args()
+    run(quick=a.quick, steps=a.steps, seeds=tuple(range(a.seeds)))
