@@ -43,6 +43,7 @@ import re
 import shutil
 import statistics
 import subprocess
+import sys
 import tempfile
 
 import numpy as np
@@ -52,27 +53,37 @@ import numpy as np
 def _find():
     """``(lmp, mpirun_or_None, env)`` or None."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    venv = os.environ.get("LAMMPS_VENV")
-    if venv:
+
+    def in_venv(venv):
+        # PyPI's wheel: the binary inside the package, MPICH's libmpi.so in <venv>/lib
         exe = sorted(glob.glob(os.path.join(venv, "lib", "python3*", "site-packages", "lammps",
                                             "lmp")))
-        if exe:
-            lib = os.path.join(venv, "lib")
-            env["LD_LIBRARY_PATH"] = lib + (":" + env["LD_LIBRARY_PATH"]
-                                            if env.get("LD_LIBRARY_PATH") else "")
-            mpirun = os.path.join(venv, "bin", "mpirun")
-            return exe[-1], (mpirun if os.access(mpirun, os.X_OK) else None), env
-    lmp = os.environ.get("LAMMPS_LMP")
-    if not lmp:
-        try:
-            import lammps  # noqa: F401  (the PyPI package ships the executable)
+        if not exe or not os.access(exe[-1], os.X_OK):
+            return None
+        lib = os.path.join(venv, "lib")
+        env["LD_LIBRARY_PATH"] = lib + (":" + env["LD_LIBRARY_PATH"]
+                                        if env.get("LD_LIBRARY_PATH") else "")
+        mpirun = os.path.join(venv, "bin", "mpirun")
+        return exe[-1], (mpirun if os.access(mpirun, os.X_OK) else shutil.which("mpirun")), env
 
-            cand = os.path.join(os.path.dirname(lammps.__file__), "lmp")
-            lmp = cand if os.access(cand, os.X_OK) else None
-        except ImportError:
-            lmp = None
-    lmp = lmp or shutil.which("lmp")
+    if os.environ.get("LAMMPS_VENV"):
+        found = in_venv(os.environ["LAMMPS_VENV"])
+        if found:
+            return found
+    lmp = os.environ.get("LAMMPS_LMP")
     if lmp and os.access(lmp, os.X_OK):
+        return lmp, shutil.which("mpirun"), env
+    try:
+        import importlib.util
+
+        if importlib.util.find_spec("lammps") is not None:  # installed in this environment
+            found = in_venv(sys.prefix)
+            if found:
+                return found
+    except (ImportError, ValueError):
+        pass
+    lmp = shutil.which("lmp")
+    if lmp:
         return lmp, shutil.which("mpirun"), env
     return None
 
@@ -113,11 +124,16 @@ def _g(v) -> str:
     return repr(float(v))  # round-trip exact
 
 
-def write_inputs(folder, state, pk, n_steps, skin, dump=True):
+def write_inputs(folder, state, pk, n_steps, skin, dump=True, contact="granular"):
     """Write ``data.cell`` and ``in.cell`` for ``n_steps`` of the engine's physics from ``state``
     (:func:`benchmarks.dem_speed.cell_like_system`'s kind: types MEMBRANE = 0, CYTOPLASM = 1,
     one radius per type) with the parameters ``pk`` (``dt`` included). Returns the path of the
-    input script and the smallest bond extension at the start."""
+    input script and the smallest bond extension at the start.
+
+    ``contact="gran/hooke"`` replaces the contacts by LAMMPS's classic ``pair_style gran/hooke``
+    (the style the issue first timed): one ``kn`` for all pairs (the cytoplasm pair's) and a
+    damping weighted by the pair's reduced mass (exact for cytoplasm pairs only), so NOT the
+    engine's physics: a speed reference only."""
     x = np.asarray(state.pos[0], float)
     y = np.asarray(state.pos[1], float)
     vx = np.asarray(state.vel[0], float)
@@ -183,12 +199,20 @@ def write_inputs(folder, state, pk, n_steps, skin, dump=True):
     for t in (1, 2):
         m = pk["density"] * math.pi * rad[t] * rad[t]
         lines.append(f"set type {t} mass {_g(m)}")
-    lines += ["group memb type 1", "group cyto type 2", "",
-              "pair_style granular"]
-    for (a, b), k in kpair.items():
-        kn = k * reff(rad[a], rad[b])
-        lines.append(f"pair_coeff {a} {b} hooke {_g(kn)} {_g(pk['dashpot'])} damping velocity "
-                     "tangential linear_nohistory 0.0 0.0")
+    lines += ["group memb type 1", "group cyto type 2", ""]
+    if contact == "granular":
+        lines.append("pair_style granular")
+        for (a, b), k in kpair.items():
+            kn = k * reff(rad[a], rad[b])
+            lines.append(f"pair_coeff {a} {b} hooke {_g(kn)} {_g(pk['dashpot'])} damping "
+                         "velocity tangential linear_nohistory 0.0 0.0")
+    elif contact == "gran/hooke":
+        kn = pk["k_cytoplasm"] * reff(rad[2], rad[2])
+        meff = 0.5 * pk["density"] * math.pi * rad[2] ** 2
+        lines += [f"pair_style gran/hooke {_g(kn)} NULL {_g(pk['dashpot'] / meff)} NULL 0.0 0",
+                  "pair_coeff * *"]
+    else:
+        raise ValueError(f"contact: 'granular' or 'gran/hooke', not {contact!r}")
     lines += ["bond_style harmonic"]
     for (kb, r0), bt in btypes.items():
         lines.append(f"bond_coeff {bt} {_g(kb)} {_g(r0)}")
@@ -249,12 +273,12 @@ def _read_dump(path, n):
     return arr[order, 1], arr[order, 2], arr[order, 3], arr[order, 4]
 
 
-def lammps_trajectory(state, pk, n_steps, skin, ranks=1):
+def lammps_trajectory(state, pk, n_steps, skin, ranks=1, contact="granular"):
     """``(x, y, info)``: positions after ``n_steps`` of LAMMPS from ``state``; ``info`` has the
     loop time, the neighbour builds and ``min_bond_extension`` (at the start and at the end:
     positive means every bond stretched, where the harmonic bond equals the engine's law)."""
     with tempfile.TemporaryDirectory(prefix="jaxseep-lmp-") as folder:
-        _, ext0 = write_inputs(folder, state, pk, n_steps, skin, dump=True)
+        _, ext0 = write_inputs(folder, state, pk, n_steps, skin, dump=True, contact=contact)
         res = _run(folder, ranks=ranks)
         x, y, vx, vy = _read_dump(os.path.join(folder, "final.txt"), len(state.radius))
     partner = np.asarray(state.bond_partner)
@@ -270,9 +294,9 @@ class Timer:
     """Repeated timed runs of ``n_steps`` with ``ranks`` MPI ranks, the inputs written once;
     ``__call__`` runs once and returns the loop seconds (LAMMPS's ``Loop time``)."""
 
-    def __init__(self, state, pk, n_steps, skin, ranks=1):
+    def __init__(self, state, pk, n_steps, skin, ranks=1, contact="granular"):
         self.folder = tempfile.mkdtemp(prefix="jaxseep-lmp-")
-        write_inputs(self.folder, state, pk, n_steps, skin, dump=False)
+        write_inputs(self.folder, state, pk, n_steps, skin, dump=False, contact=contact)
         self.ranks = ranks
         self.n_steps = n_steps
         self.last = None
@@ -286,9 +310,9 @@ class Timer:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def lammps_steps_per_s(state, pk, n_steps, skin, ranks=1, repeats=5):
+def lammps_steps_per_s(state, pk, n_steps, skin, ranks=1, repeats=5, contact="granular"):
     """``{"steps_per_s_best", "steps_per_s_median", ...}`` of LAMMPS on this system."""
-    timer = Timer(state, pk, n_steps, skin, ranks=ranks)
+    timer = Timer(state, pk, n_steps, skin, ranks=ranks, contact=contact)
     try:
         ts = [timer() for _ in range(repeats)]
     finally:

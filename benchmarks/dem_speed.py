@@ -6,13 +6,35 @@ with a small overlap, linear contacts (15), a normal dashpot, global drag, a bot
 top plate descending slowly. Timed: 1000 velocity-Verlet steps after compilation, float64 and
 float32, in one compiled ``lax.scan`` chunk (the driver's) and through :func:`jaxseep.dem.run`;
 beside it a straightforward NumPy dense (all-pairs) implementation of the same physics, whose
-trajectory is first checked against the engine's. Writes ``benchmarks/results/dem_speed.json``.
+trajectory is first checked against the engine's, and two optional peers on the same system
+with the same physics, each trajectory checked against the engine's after 100 steps first:
+JAX-MD (its neighbour list, forces by hand or by autodiff of the energy) and LAMMPS
+(``pair_style granular`` hooke contacts, harmonic ring bonds, harmonic walls; serial and 2 MPI
+ranks, timed by its own ``Loop time``; see ``benchmarks/_lammps_peer.py``). All contenders
+run in interleaved rounds, at the engine's default neighbour skin and at a tuned one; the load
+average is recorded. Writes ``benchmarks/results/dem_speed.json``.
 
 ``python -m benchmarks --only dem_speed [--quick]`` or ``python benchmarks/dem_speed.py``.
+
+The peers are optional (the ``bench`` extra of ``pyproject.toml`` names them; never run-time
+dependencies of jaxseep); each one absent is skipped with a message:
+
+* JAX-MD: ``JAX_MD_PATH=/folder/with/jax_md`` (e.g. ``pip install --no-deps --target
+  /tmp/jmd_site jax-md jraph``: only ``jax_md.space`` and ``jax_md.partition`` are used, so
+  flax and its other dependencies are not needed), or ``jax_md`` importable.
+* LAMMPS (with the GRANULAR and MOLECULE packages, as PyPI's build has): in a throwaway venv,
+  ``python3 -m venv /tmp/lmp-venv && /tmp/lmp-venv/bin/pip install 'lammps[mpi]'``, then
+  ``LAMMPS_VENV=/tmp/lmp-venv``; or ``LAMMPS_LMP=/path/to/lmp``, or ``lmp`` on ``$PATH``, or
+  ``lammps[mpi]`` installed in this environment. It runs as a subprocess, so its venv needs
+  nothing of this one.
+
+E.g. ``JAX_MD_PATH=/tmp/jmd_site LAMMPS_VENV=/tmp/lmp-venv python -m benchmarks --only
+dem_speed``.
 """
 
 from __future__ import annotations
 
+import glob
 import math
 import os
 import sys
@@ -130,26 +152,52 @@ def _chunk_call(scene, params, state, nbrs, n_steps):
     return lambda: chunk(params, state, nbrs, done)
 
 
-def _time_chunk(scene, params, state, nbrs, n_steps, repeats=5):
-    """Seconds for ``n_steps`` in one compiled chunk of the driver (after compiling it)."""
-    import statistics
-
+def _jax_timed(fn, info=None):
+    """A contender of :func:`_timed_rounds` from a zero-argument JAX call: its seconds measured
+    here (to ``block_until_ready``), and ``info(output)`` beside them."""
     import jax
-    import jax.numpy as jnp
 
-    from jaxseep.dem import _driver
-
-    chunk = _driver._compiled_chunk(scene, n_steps, None, False)
-    done = jnp.zeros((), bool)
-    jax.block_until_ready(chunk(params, state, nbrs, done))  # compile
-    times = []
-    for _ in range(repeats):
+    def timed():
         t0 = time.perf_counter()
-        out = jax.block_until_ready(chunk(params, state, nbrs, done))
-        times.append(time.perf_counter() - t0)
-    return {"steps_per_s_scan": n_steps / min(times),
-            "steps_per_s_scan_median": n_steps / statistics.median(times),
-            "neighbor_builds": int(out[1].builds) - int(nbrs.builds), "flags": int(out[3])}
+        out = jax.block_until_ready(fn())
+        return time.perf_counter() - t0, (info(out) if info is not None else None)
+
+    timed.warmup = lambda: jax.block_until_ready(fn())
+    return timed
+
+
+def _timed_rounds(contenders, n_steps, rounds, log=None):
+    """Every contender warmed up (compiled) first, then timed in interleaved rounds
+    (A B C A B C ...), so that load from other processes on a shared machine biases none of
+    them. A contender is a zero-argument call returning ``(seconds, info)`` (``info`` a dict
+    of extra numbers, or an int of neighbour builds, or None), with an optional ``warmup``.
+    Returns ``{name: {"steps_per_s_best", "steps_per_s_median", ...}}``."""
+    for fn in contenders.values():
+        getattr(fn, "warmup", fn)()
+    times = {k: [] for k in contenders}
+    extra = {}
+    for _ in range(rounds):
+        for key, fn in contenders.items():
+            sec, info = fn()
+            times[key].append(sec)
+            if info is not None:
+                extra[key] = info
+    timings = {}
+    for key, ts in times.items():
+        row = {"steps_per_s_best": n_steps / min(ts),
+               "steps_per_s_median": n_steps / float(np.median(ts))}
+        info = extra.get(key)
+        if isinstance(info, dict):
+            row.update(info)
+        elif info is not None:
+            row["neighbor_builds"] = info
+        timings[key] = row
+        if log is not None:
+            log(f"dem_speed: {key}: {row['steps_per_s_best']:,.0f} steps/s (best of {rounds}), "
+                f"median {row['steps_per_s_median']:,.0f}" +
+                (f", {row['neighbor_builds']} neighbour builds" if "neighbor_builds" in row
+                 else ""))
+    return timings
 
 
 # --------------------------------------------------------------------------- JAX-MD baseline
@@ -295,6 +343,73 @@ def jax_md_program(state, p, n_steps, skin, autodiff=False):
     return jax.jit(program), (R, V, neighbor_fn.allocate(R)), shift
 
 
+def _engine_contenders(scene, state, params, n_steps, suffix="", with_run=True):
+    """The engine's contenders, float64 and float32: the driver's compiled chunk
+    (``engine_<float><suffix>``) and, with ``with_run``, :func:`jaxseep.dem.run`
+    (``engine_<float>_run``)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxseep import dem
+
+    out = {}
+    for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
+        p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
+        s, nb = dem.initialize(scene, p, dem.cast_floats(state, dtype))
+        out[f"engine_{name}{suffix}"] = _jax_timed(
+            _chunk_call(scene, p, s, nb, n_steps),
+            lambda o, nb=nb: int(o[1].builds) - int(nb.builds))
+        if with_run:
+            dem.run(scene, p, s, n_steps, chunk_steps=n_steps)  # compiles the driver's helpers
+            out[f"engine_{name}_run"] = _jax_timed(
+                lambda p=p, s=s: dem.run(scene, p, s, n_steps, chunk_steps=n_steps).state.pos)
+    return out
+
+
+def _jax_md_contenders(state, pk, n_steps, skin, suffix=""):
+    """JAX-MD's contenders (hand-written forces and energy autodiff), float64."""
+    out = {}
+    for label, autodiff in (("hand_forces", False), ("energy_autodiff", True)):
+        prog, args, _ = jax_md_program(state, pk, n_steps, skin=skin, autodiff=autodiff)
+        out[f"jax_md_{label}_float64{suffix}"] = _jax_timed(lambda prog=prog, args=args:
+                                                            prog(*args))
+    return out
+
+
+def _lammps_contenders(state, pk, n_steps, skin, suffix="", gran_hooke=False):
+    """LAMMPS's contenders, serial and 2 MPI ranks: each call is a run of the ``lmp``
+    executable, its seconds LAMMPS's own ``Loop time`` (no start-up, no input reading). With
+    ``gran_hooke``, also ``lammps_gran_hooke_serial``: the classic ``pair_style gran/hooke``,
+    NOT the same physics (one stiffness for all pairs), a speed reference only."""
+    from benchmarks import _lammps_peer as lp
+
+    out = {}
+    runs = [(1, "granular", "serial"), (2, "granular", "mpi2")]
+    if gran_hooke:
+        runs.append((1, "gran/hooke", "gran_hooke_serial"))
+    for ranks, contact, label in runs:
+        timer = lp.Timer(state, pk, n_steps, skin, ranks=ranks, contact=contact)
+
+        def timed(timer=timer):
+            sec = timer()
+            return sec, {"neighbor_builds": timer.last["neighbor_builds"],
+                         "ranks": timer.last["procs"]}
+
+        timed.close = timer.close
+        out[f"lammps_{label}{suffix}"] = timed
+    return out
+
+
+def _lammps_version():
+    """The PyPI version of the ``lammps`` package next to the executable found, or None."""
+    from benchmarks import _lammps_peer as lp
+
+    info = lp.lammps_info()
+    found = glob.glob(os.path.join(os.path.dirname(info["lmp"]), "..", "lammps-*.dist-info"))
+    return os.path.basename(sorted(found)[-1])[len("lammps-"):-len(".dist-info")] if found \
+        else None
+
+
 def run(quick: bool = False) -> dict:
     import jax
 
@@ -307,6 +422,7 @@ def run(quick: bool = False) -> dict:
         from benchmarks._common import log, machine, write_json
     except ImportError:  # run as a script
         from _common import log, machine, write_json
+    from benchmarks import _lammps_peer as lp
 
     state, pk = cell_like_system()
     scene = dem.make_scene(state, law="linear", integrator="verlet", bonds=True, dashpot=True,
@@ -315,15 +431,21 @@ def run(quick: bool = False) -> dict:
     st0, nb0 = dem.initialize(scene, params, state)
     dt = 0.5 * float(dem.critical_dt(scene, params, st0, nb0))
     n_steps = 200 if quick else 1000
+    rounds = 3 if quick else 7
     results = {}
     # the transient right after construction (the packing relaxes: frequent list rebuilds)
     p_tr = jax.tree.map(lambda v: jnp.asarray(v, float), params.replace(dt=dt))
     s_tr, nb_tr = dem.initialize(scene, p_tr, state)
-    results["float64_transient_after_construction"] = _time_chunk(scene, p_tr, s_tr, nb_tr,
-                                                                  n_steps)
+    tr = _timed_rounds({"transient": _jax_timed(
+        _chunk_call(scene, p_tr, s_tr, nb_tr, n_steps),
+        lambda o: {"neighbor_builds": int(o[1].builds) - int(nb_tr.builds),
+                   "flags": int(o[3])})}, n_steps, 5)["transient"]
+    results["float64_transient_after_construction"] = {
+        "steps_per_s_scan": tr["steps_per_s_best"],
+        "steps_per_s_scan_median": tr["steps_per_s_median"],
+        "neighbor_builds": tr["neighbor_builds"], "flags": tr["flags"]}
     log("dem_speed: float64, transient after construction: "
-        f"{results['float64_transient_after_construction']['steps_per_s_scan']:,.0f} steps/s, "
-        f"{results['float64_transient_after_construction']['neighbor_builds']} builds")
+        f"{tr['steps_per_s_best']:,.0f} steps/s, {tr['neighbor_builds']} builds")
     # settle the packing first (strong drag, plate at rest), untimed; then a quasi-static
     # compression: the plate moves 0.05 µm per 1000 steps
     settle = dem.run(scene, params.replace(dt=dt, drag=1.0, plate_speed=0.0), state,
@@ -344,43 +466,32 @@ def run(quick: bool = False) -> dict:
     n_check = 50 if quick else 100
     ref = numpy_dense_steps(state, pk, n_check)
     out = dem.run(scene, params, state, n_check, chunk_steps=n_check)
-    dev = max(float(np.max(np.abs(np.asarray(a) - b))) for a, b in zip(out.state.pos, ref))
+    engine_pos = [np.asarray(a) for a in out.state.pos]
+    dev = max(float(np.max(np.abs(a - b))) for a, b in zip(engine_pos, ref))
     results["trajectory_max_deviation_um_vs_numpy"] = dev
     log(f"dem_speed: engine vs NumPy after {n_check} steps: max |dx| = {dev:.2e} µm")
 
-    # every contender compiled first, then timed in interleaved rounds (A B C A B C ...), so
-    # that load from other processes on this shared machine biases none of them
-    contenders = {}
+    # the contenders, each at the engine's default skin and at a tuned one
     default_skin = scene.neighbors.skin
     tuned_skin = 0.3  # µm: for this packing the rows barely grow with the skin (K 9 -> 9)
     results["skins_um"] = {"default": default_skin, "tuned": tuned_skin}
-    for skin_name, skin in (("", default_skin), ("_skin0.3", tuned_skin)):
-        sc = scene if not skin_name else scene.replace(
-            neighbors=dem.NeighborSpec.for_state(state, skin=skin))
-        for dtype, name in ((jnp.float64, "float64"), (jnp.float32, "float32")):
-            p = dem.cast_floats(jax.tree.map(lambda v: jnp.asarray(v, float), params), dtype)
-            s, nb = dem.initialize(sc, p, dem.cast_floats(state, dtype))
-            contenders[f"engine_{name}{skin_name}"] = (
-                _chunk_call(sc, p, s, nb, n_steps),
-                lambda o, nb=nb: int(o[1].builds) - int(nb.builds))
-            if not skin_name:
-                dem.run(sc, p, s, n_steps, chunk_steps=n_steps)  # compiles driver helpers
-                contenders[f"engine_{name}_run"] = (
-                    lambda p=p, s=s, sc=sc: dem.run(sc, p, s, n_steps,
-                                                    chunk_steps=n_steps).state.pos, None)
+    skins = (("", default_skin, scene),
+             ("_skin0.3", tuned_skin,
+              scene.replace(neighbors=dem.NeighborSpec.for_state(state, skin=tuned_skin))))
+    contenders = {}
+    for suffix, skin, sc in skins:
+        contenders.update(_engine_contenders(sc, state, params, n_steps, suffix,
+                                             with_run=not suffix))
 
     jmd = jax_md_program(state, pk, n_steps, skin=default_skin)
     if jmd is None:
         results["jax_md"] = "not installed (optional: set JAX_MD_PATH to an unpacked jax-md)"
         log("dem_speed: JAX-MD not found, skipped")
     else:
-        program, (R, V, nbrs), shift = jmd
+        _, (R, V, nbrs), shift = jmd
         check = jax_md_program(state, pk, n_check, skin=default_skin)[0]
         Rc = np.asarray(check(R, V, nbrs)[0] + shift)
-        dev_md = float(max(np.max(np.abs(Rc[:, a] - np.asarray(out.state.pos[a])))
-                           for a in range(2)))
-        import glob
-
+        dev_md = float(max(np.max(np.abs(Rc[:, a] - engine_pos[a])) for a in range(2)))
         dist = sorted(glob.glob(os.path.join(os.environ.get("JAX_MD_PATH", "."),
                                              "jax_md-*.dist-info")))
         results["jax_md"] = {"trajectory_max_deviation_um_vs_engine": dev_md,
@@ -390,34 +501,54 @@ def run(quick: bool = False) -> dict:
                                      "neighbour list, dr_threshold = the engine's skin); "
                                      "forces as described in jax_md_program"}
         log(f"dem_speed: JAX-MD trajectory vs engine after {n_check} steps: {dev_md:.2e} µm")
-        for skin_name, skin in (("", default_skin), ("_skin0.3", tuned_skin)):
-            for label, autodiff in (("hand_forces", False), ("energy_autodiff", True)):
-                prog, args, _ = jax_md_program(state, pk, n_steps, skin=skin,
-                                               autodiff=autodiff)
-                contenders[f"jax_md_{label}_float64{skin_name}"] = (
-                    lambda prog=prog, args=args: prog(*args), None)
+        for suffix, skin, _ in skins:
+            contenders.update(_jax_md_contenders(state, pk, n_steps, skin, suffix))
 
-    for fn, _ in contenders.values():
-        jax.block_until_ready(fn())  # compile
-    times = {k: [] for k in contenders}
-    extra = {}
-    for _ in range(7):
-        for key, (fn, info) in contenders.items():
-            t0 = time.perf_counter()
-            o = jax.block_until_ready(fn())
-            times[key].append(time.perf_counter() - t0)
-            if info is not None:
-                extra[key] = info(o)
-    timings = {}
-    for key, ts in times.items():
-        timings[key] = {"steps_per_s_best": n_steps / min(ts),
-                        "steps_per_s_median": n_steps / float(np.median(ts))}
-        if key in extra:
-            timings[key]["neighbor_builds"] = extra[key]
-        log(f"dem_speed: {key}: {n_steps / min(ts):,.0f} steps/s (best of 7), median "
-            f"{n_steps / float(np.median(ts)):,.0f}" +
-            (f", {extra[key]} neighbour builds" if key in extra else ""))
-    results["timings"] = timings
+    if not lp.lammps_available():
+        why = ("not found" if lp.lammps_info() is None
+               else "found without the GRANULAR and MOLECULE packages")
+        results["lammps"] = (f"{why} (optional: a venv with PyPI's lammps[mpi], named by "
+                             "LAMMPS_VENV; see benchmarks/_lammps_peer.py)")
+        log(f"dem_speed: LAMMPS {why}, skipped")
+    else:
+        info = lp.lammps_info()
+        lx, ly, linfo = lp.lammps_trajectory(state, pk, n_check, skin=default_skin)
+        dev_l = float(max(np.max(np.abs(lx - engine_pos[0])), np.max(np.abs(ly - engine_pos[1]))))
+        lx2, ly2, _ = lp.lammps_trajectory(state, pk, n_check, skin=default_skin, ranks=2)
+        dev_l2 = float(max(np.max(np.abs(lx2 - engine_pos[0])),
+                           np.max(np.abs(ly2 - engine_pos[1]))))
+        results["lammps"] = {
+            "trajectory_max_deviation_um_vs_engine": dev_l,
+            "trajectory_max_deviation_um_vs_engine_2_ranks": dev_l2,
+            "min_bond_extension_um_start_end": linfo["min_bond_extension"],
+            "version": info["version"], "pypi_version": _lammps_version(), "float": "float64",
+            "note": "the lmp executable in a subprocess, timed by its own Loop time (start-up "
+                    "and input reading excluded); pair_style granular hooke + damping velocity, "
+                    "no tangential force, bond_style harmonic (the bonds stay stretched, where "
+                    "it equals the engine's tension-only law), fix wall/harmonic, fix viscous, "
+                    "fix nve; neighbor skin = the engine's, neigh_modify delay 0 every 1 check "
+                    "yes; see benchmarks/_lammps_peer.py"}
+        log(f"dem_speed: LAMMPS {info['version']} trajectory vs engine after {n_check} steps: "
+            f"{dev_l:.2e} µm serial, {dev_l2:.2e} µm on 2 ranks")
+        hx, hy, _ = lp.lammps_trajectory(state, pk, n_check, skin=default_skin,
+                                         contact="gran/hooke")
+        results["lammps"]["gran_hooke_trajectory_max_deviation_um_vs_engine"] = float(
+            max(np.max(np.abs(hx - engine_pos[0])), np.max(np.abs(hy - engine_pos[1]))))
+        results["lammps"]["gran_hooke_note"] = (
+            "lammps_gran_hooke_serial: pair_style gran/hooke (the style first timed in issue "
+            "4), one kn for all pairs (the cytoplasm pair's) and reduced-mass damping: NOT the "
+            "engine's physics (see its trajectory deviation), a speed reference only")
+        for suffix, skin, _ in skins:
+            contenders.update(_lammps_contenders(state, pk, n_steps, skin, suffix,
+                                                 gran_hooke=not suffix))
+
+    try:
+        results["timings"] = _timed_rounds(contenders, n_steps, rounds, log=log)
+    finally:
+        for fn in contenders.values():
+            getattr(fn, "close", lambda: None)()
+    results["timing_rounds"] = rounds
+    results["load_average_after_timing"] = list(os.getloadavg())
 
     n_np = 5 if quick else 20
     t0 = time.perf_counter()
