@@ -1,4 +1,5 @@
-"""Smoke test of the benchmark harness: the analytic suite end to end at a tiny size (< 20 s)."""
+"""Smoke tests of the benchmark harness: the analytic and the DEM-ensemble suites end to end at
+a tiny size (< 20 s each)."""
 
 import json
 import os
@@ -49,3 +50,26 @@ def test_entry_point_lists_suites():
     bad = subprocess.run([sys.executable, "-m", "benchmarks", "--only", "no_such_suite"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2
+
+
+@pytest.mark.slow
+def test_dem_ensemble_suite_tiny(tmp_path):
+    sys.path.insert(0, ROOT)
+    try:
+        from benchmarks import dem_ensemble
+    finally:
+        sys.path.remove(ROOT)
+    assert len(set(dem_ensemble.members(32))) == 32  # distinct (seed, ratio) members
+    res = dem_ensemble.run(quick=True, out_dir=tmp_path, batch_sizes=(2,), n_steps=25,
+                           rounds=1, relax_time=0.01)
+    data = json.loads((tmp_path / "dem_ensemble.json").read_text())
+    assert (tmp_path / "dem_ensemble.png").stat().st_size > 10_000
+    row = data["rows"][0]
+    assert row["B"] == 2 and row["cell_steps"] == 50 and row["flags_all_zero"]
+    for mode in ("sequential", "batched"):
+        assert row[mode]["cell_steps_per_s_best"] > 0
+    reb = row["rebuilds"]  # batched: every member rebuilds at each rebuild step
+    assert reb["batched_tables_built"] == 2 * reb["batched_rebuild_steps"]
+    assert reb["batched_rebuild_steps"] >= max(reb["sequential_per_member"])
+    assert row["plate_force_max_rel_diff_batched_vs_sequential"] < 1e-9
+    assert "not measured" in data["gpu"] and res["machine"]["cores"] >= 1

@@ -87,7 +87,7 @@ import numpy as np
 from jaxseep.dem._cell_detect import seepage_test
 from jaxseep.dem._driver import SimulationError, run
 from jaxseep.dem._forces import plate_force
-from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step
+from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step, step_batched
 from jaxseep.dem._neighbors import NeighborSpec
 from jaxseep.dem._neighbors import build as build_neighbors
 from jaxseep.dem._scene import Params, make_scene
@@ -640,27 +640,50 @@ class Compression:
 
 
 def _tree_where(c, a, b):
-    return jax.tree.map(lambda u, v: jnp.where(c, u, v), a, b)
+    """Leafwise select; ``c`` (scalar, or one value per batch member) broadcasts over the
+    trailing axes of each leaf."""
+
+    def pick(u, v):
+        cc = jnp.reshape(c, jnp.shape(c) + (1,) * (jnp.ndim(u) - jnp.ndim(c)))
+        return jnp.where(cc, u, v)
+
+    return jax.tree.map(pick, a, b)
 
 
 def _compress_chunk(scene, n_membrane, n_intervals, check_every, params, state, nbrs, done,
-                    interval0, limit):
+                    interval0, limit, batched=False):
     """``n_intervals`` intervals of ``check_every`` steps; after each, the exact seepage test
     and the plate force are recorded. A member stops (its state frozen) at the first seepage
-    or when its interval count reaches ``limit``."""
+    or when its interval count reaches ``limit``.
+
+    ``batched``: every leaf has a leading ensemble axis; the members advance with
+    :func:`~jaxseep.dem.step_batched` (one un-batched neighbour-rebuild ``cond`` for the whole
+    ensemble, taken when any member's table is stale). A ``vmap`` of the single-member chunk
+    instead turns the rebuild ``cond`` into a select that builds every member's table at every
+    step (measured: ``benchmarks/dem_ensemble.py``)."""
+    if batched:
+        advance = step_batched
+        test_fn = jax.vmap(lambda s: seepage_test(s, n_membrane))
+        force_fn = jax.vmap(lambda p, s: -jnp.sum(plate_force(scene, p, s)))
+        zero_flags = jnp.zeros(jnp.shape(done), jnp.int32)
+    else:
+        advance = step
+        test_fn = lambda s: seepage_test(s, n_membrane)  # noqa: E731
+        force_fn = lambda p, s: -jnp.sum(plate_force(scene, p, s))  # noqa: E731
+        zero_flags = jnp.zeros((), jnp.int32)
 
     def interval(carry, _):
         state, nbrs, done, flags, count = carry
 
         def inner(c, _):
             s, nb, fl = c
-            s, nb, f = step(scene, params, s, nb)
+            s, nb, f = advance(scene, params, s, nb)
             return (s, nb, fl | f), None
 
-        (s2, nb2, fl), _ = jax.lax.scan(inner, (state, nbrs, jnp.zeros((), jnp.int32)), None,
+        (s2, nb2, fl), _ = jax.lax.scan(inner, (state, nbrs, zero_flags), None,
                                         length=check_every)
-        test = seepage_test(s2, n_membrane)
-        pf = -jnp.sum(plate_force(scene, params, s2))
+        test = test_fn(s2)
+        pf = force_fn(params, s2)
         frozen = done | (flags != 0)
         state = _tree_where(frozen, state, s2)
         nbrs = _tree_where(frozen, nbrs, nb2)
@@ -671,9 +694,11 @@ def _compress_chunk(scene, n_membrane, n_intervals, check_every, params, state, 
                ~frozen)
         return (state, nbrs, done, flags, count), rec
 
-    carry = (state, nbrs, done, jnp.zeros((), jnp.int32), interval0)
+    carry = (state, nbrs, done, zero_flags, interval0)
     (state, nbrs, done, flags, count), rec = jax.lax.scan(interval, carry, None,
                                                           length=n_intervals)
+    if batched:  # records with the member axis first, as a vmap of the chunk gives them
+        rec = tuple(jnp.moveaxis(r, 0, 1) for r in rec)
     return state, nbrs, done, flags, count, rec
 
 
@@ -681,14 +706,16 @@ _CHUNKS = {}
 
 
 def _chunk_fn(scene, n_membrane, n_intervals, check_every, batched):
+    """The compiled chunk (cached); ``batched``: over a leading ensemble axis, with one
+    neighbour-rebuild ``cond`` for all members (see :func:`_compress_chunk`)."""
     key = (scene, n_membrane, n_intervals, check_every, batched)
     fn = _CHUNKS.get(key)
     if fn is None:
         def f(params, state, nbrs, done, interval0, limit):
             return _compress_chunk(scene, n_membrane, n_intervals, check_every, params, state,
-                                   nbrs, done, interval0, limit)
+                                   nbrs, done, interval0, limit, batched=batched)
 
-        fn = jax.jit(jax.vmap(f) if batched else f)
+        fn = jax.jit(f)
         _CHUNKS[key] = fn
     return fn
 
@@ -1003,10 +1030,14 @@ def compress_ensemble(cells: Sequence["Cell"], kmp_ratio: Optional[float] = None
                       batched: bool = False, progress=None, **kw) -> list:
     """Compress several cells (e.g. seeds) at one ratio; returns a list of
     :class:`Compression`. ``batched=True`` runs the relaxation and the compression as one
-    vmapped batch (same config; the same dynamics up to rounding); by default the cells run one
-    after another, which on CPU is about 8x faster (measured, ``benchmarks/cell_batch.py``:
-    under ``vmap`` the neighbour-list rebuild ``lax.cond`` becomes a select that rebuilds for
-    every member at every step)."""
+    batched program (same config; the same dynamics up to rounding), advancing the members with
+    :func:`~jaxseep.dem.step_batched`: one neighbour-list rebuild ``cond`` for the ensemble,
+    which rebuilds every member's table when any member needs it. By default the cells run one
+    after another, which is faster on CPU (measured on 2 cores, ``benchmarks/dem_ensemble.py``:
+    the batched call is 0.3-0.9x as fast as the sequential cells, slower the larger the batch;
+    before the batched chunk used ``step_batched``, a ``vmap`` of the single-cell chunk turned
+    the rebuild ``cond`` into a select that rebuilt every table at every step, about 20x
+    slower)."""
     if not batched:
         out = []
         for i, cell in enumerate(cells):
