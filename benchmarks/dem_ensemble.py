@@ -12,13 +12,13 @@ seepage, so every member costs the same.
 
 Modes, per batch size ``B`` (cell-steps per second = ``B * n_steps / seconds``; compile time
 excluded: one warm-up call each, then ``rounds`` rounds with the modes interleaved; best and
-median):
+median; the relaxation window below: ``rounds - 1`` rounds, at least 2):
 
 - ``sequential``: the single-member compiled chunk, called for each member in turn.
 - ``batched``: one compiled call over the ensemble (``compress_ensemble(batched=True)``'s chunk:
   :func:`jaxseep.dem.step_batched`, one un-batched neighbour-rebuild ``cond`` taken when *any*
   member's table is stale, and then rebuilding *every* member's table).
-- ``vmap_of_single`` (``B <= vmap_max_b``): ``jit(vmap(single-member chunk))``, what
+- ``vmap_of_single`` (``B <= vmap_max_b``, 2 by default): ``jit(vmap(single-member chunk))``, what
   ``compress_ensemble(batched=True)`` ran before this suite: under ``vmap`` the rebuild ``cond``
   becomes a select that builds every member's table at every step.
 - ``sharded_2_cpu_devices`` (full runs): ``batched`` with the batch axis split over 2 forced
@@ -348,9 +348,9 @@ def plot(data, path):
 
     line(rows, "sequential", "C0", "o", "sequential: single-member chunk, one cell after another")
     line(rows, "batched", "C1", "s", "batched: one compiled call over B cells (step_batched)")
-    line(rows_r, "sequential", "C0", "o", "  same, relaxation window", ls="--", mfc="none",
-         alpha=0.7)
-    line(rows_r, "batched", "C1", "s", "  same, relaxation window", ls="--", mfc="none",
+    line(rows_r, "sequential", "C0", "o", "sequential, relaxation window", ls="--",
+         mfc="none", alpha=0.7)
+    line(rows_r, "batched", "C1", "s", "batched, relaxation window", ls="--", mfc="none",
          alpha=0.7)
     line(rows, "vmap_of_single", "C3", "v",
          "jit(vmap(single chunk)): the batched path before this suite")
@@ -361,14 +361,17 @@ def plot(data, path):
                 marker="D", label="batched, sharded over 2 forced host devices")
         ax.plot(x, [r["one_device"]["cell_steps_per_s_best"] for r in sh["rows"]], color="C2",
                 marker="D", ls=":", mfc="none", alpha=0.7,
-                label="  batched on 1 device, same 2-device process")
+                label="batched on 1 device of that same 2-device process")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xticks(B, [str(b) for b in B])
     fmt = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:,.0f}")
     ax.yaxis.set_major_formatter(fmt)
-    ax.yaxis.set_minor_formatter(matplotlib.ticker.FuncFormatter(
-        lambda v, _: f"{v:,.0f}" if f"{v:.0e}"[0] in "25" else ""))
+    def minor(v, _):
+        mant = v / 10 ** np.floor(np.log10(v)) if v > 0 else 0
+        return f"{v:,.0f}" if any(abs(mant - k) < 1e-6 for k in (2, 3, 5)) else ""
+
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.FuncFormatter(minor))
     ax.tick_params(axis="y", which="minor", labelsize=7)
     ax.set_xlabel("batch size B (cells)")
     ax.set_ylabel("cell-steps per second (best of rounds; higher is better)")
@@ -419,7 +422,7 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
     n_steps = n_steps or (50 if quick else 500)
     rounds = rounds or (2 if quick else 3)
     relax_time = relax_time if relax_time is not None else (0.25 if quick else 30.0)
-    vmap_max_b = vmap_max_b if vmap_max_b is not None else (0 if quick else 4)
+    vmap_max_b = vmap_max_b if vmap_max_b is not None else (0 if quick else 2)
     sharded = (not quick) if sharded is None else sharded
     if n_steps % CHECK_EVERY:
         raise ValueError(f"n_steps: a multiple of {CHECK_EVERY}")
@@ -435,7 +438,8 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
     for b in sizes:
         for phase, rows in phases.items():
             vm = vmap_fn if (b <= vmap_max_b and phase == "compression") else None
-            row = _time_batch(setup, b, n_steps, rounds, vm, phase)
+            row = _time_batch(setup, b, n_steps, rounds if phase == "compression"
+                              else max(2, rounds - 1), vm, phase)
             reb = row["rebuilds"]
             extra = (reb["batched_tables_built"] - reb["sequential_total"]) * units["build_s"]
             row["extra_rebuild_seconds_estimate"] = extra
