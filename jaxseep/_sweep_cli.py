@@ -1,4 +1,15 @@
-"""``jaxseep sweep``: max seepage force over a grid of parameters, in one sharded call."""
+"""``jaxseep sweep``: a parameter grid in one vectorised call, sharded over the devices.
+
+Two modes, one parser:
+
+- analytic (default): the max seepage force (SPEC §1) over the grid spanned by ``--kmp --kmm
+  --rm --rp``, each a value or a log-spaced range ``START:STOP:NUM``;
+- ``--dem``: ``ε*`` of the cell (SPEC §2) for an ensemble of seeds x kmp/kmm ratios, every
+  member in one jitted, vmapped program (:func:`jaxseep.sweep.sweep_cell`), with the per-ratio
+  ensemble statistics and the figure of ε* against kmp/kmm.
+
+The options of one mode are refused in the other (one line naming the option, exit 2).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +18,16 @@ import math
 
 import numpy as np
 
-from jaxseep.cli import print_json
+from jaxseep.cli import positive_float, print_json
+
+#: options (argparse ``dest``) of each mode; ``--law``, ``--out``, ``--json`` are shared
+_ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output")
+_DEM_ONLY = ("kmp_ratio", "seeds", "seed", "small", "plate_speed", "eps_max", "dt",
+             "init_missing", "quiet")
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
 
 
 def _value_or_range(name: str):
@@ -36,29 +56,132 @@ def _value_or_range(name: str):
     return parse
 
 
+def _ratio_list(text: str) -> np.ndarray:
+    """kmp/kmm ratios: ``R``, a comma list ``R1,R2,...`` or ``START:STOP:NUM`` (NUM values,
+    *linearly* spaced, both ends included), for argparse ``type=``."""
+    try:
+        if ":" in text:
+            parts = [float(p) for p in text.split(":")]
+            if len(parts) != 3 or parts[2] != int(parts[2]) or parts[2] < 2:
+                raise argparse.ArgumentTypeError(
+                    f"a range is START:STOP:NUM (linear, NUM >= 2 values), got {text!r}")
+            values = np.linspace(parts[0], parts[1], int(parts[2]))
+        else:
+            values = np.asarray([float(p) for p in text.split(",")], float)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be R, R1,R2,... or START:STOP:NUM, got {text!r}") from None
+    if not np.all(np.isfinite(values) & (values > 0)):
+        raise argparse.ArgumentTypeError(f"ratios must be positive and finite, got {text!r}")
+    if np.unique(values).size != values.size:
+        raise argparse.ArgumentTypeError(f"repeated ratio in {text!r}")
+    return values
+
+
+_ratio_list.__name__ = "kmp-ratio"
+
+
+def _seed_list(text: str) -> list:
+    """Seeds: ``N`` (the ensemble 0..N-1, as ``jaxseep cell --seeds N``), ``A-B`` (A to B
+    inclusive) or a comma list of seeds and ranges ``0,2,5-7``, for argparse ``type=``."""
+    text = text.strip()
+    try:
+        if text.isdigit():
+            n = int(text)
+            if n < 1:
+                raise argparse.ArgumentTypeError(f"N must be at least 1, got {n}")
+            return list(range(n))
+        seeds = []
+        for item in text.split(","):
+            a, sep, b = item.strip().partition("-")
+            if not a.strip().isdigit() or (sep and not b.strip().isdigit()):
+                raise ValueError
+            lo, hi = int(a), int(b) if sep else int(a)
+            if hi < lo:
+                raise argparse.ArgumentTypeError(f"range {item.strip()!r} runs backwards")
+            seeds.extend(range(lo, hi + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be N, A-B or a list like 0,2,5-7 of non-negative integers, got {text!r}") from None
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"repeated seed in {text!r}")
+    return seeds
+
+
+_seed_list.__name__ = "seeds"
+
+
+def _check_modes(args) -> None:
+    """One line naming the first option that belongs to the other mode."""
+    def given(dest):
+        v = getattr(args, dest)
+        return v is not None and v is not False
+
+    if args.dem:
+        for dest in _ANALYTIC_ONLY:
+            if given(dest):
+                hint = " (the DEM sweep takes --kmp-ratio)" if dest in ("kmp", "kmm") else ""
+                raise ValueError(f"{_flag(dest)}: an option of the analytic sweep, not of --dem{hint}")
+    else:
+        for dest in _DEM_ONLY:
+            if given(dest):
+                raise ValueError(f"{_flag(dest)}: an option of the DEM sweep; add --dem")
+
+
+def _check_out(path) -> None:
+    """Refuse a plot path that cannot be written, before the (possibly long) run."""
+    if not path:
+        return
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    p = Path(path)
+    kinds = Figure().canvas.get_supported_filetypes()
+    if p.suffix.lower().lstrip(".") not in kinds:
+        raise ValueError(f"--out: unknown plot format {p.suffix or '(none)'!r}; use .png, .pdf, .svg, ...")
+    if not p.parent.is_dir():
+        raise ValueError(f"--out: folder {str(p.parent)!r} does not exist")
+
+
+def _save(fig, path) -> None:
+    fig.savefig(path, dpi=130)
+
+
 def _sweep(args) -> int:
+    _check_modes(args)
+    _check_out(args.out)
+    return _sweep_dem(args) if args.dem else _sweep_analytic(args)
+
+
+def _sweep_analytic(args) -> int:
     from jaxseep.sweep import sweep_max_seepage
 
+    for dest in ("kmp", "kmm", "rm", "rp"):
+        if getattr(args, dest) is None:
+            raise ValueError(f"{_flag(dest)}: required (a value or START:STOP:NUM), or use --dem "
+                             "for the DEM sweep")
     grid = {k: getattr(args, k) for k in ("kmp", "kmm", "rm", "rp")}
     n_axes = sum(np.ndim(v) == 1 for v in grid.values())
     if n_axes == 0:
         raise ValueError("give at least one parameter as a range START:STOP:NUM (e.g. --kmp 1e3:1e7:50)")
-    outputs = tuple(dict.fromkeys([args.output, "converged"]))
-    result = sweep_max_seepage(**grid, law=args.law, pore=args.pore, outputs=outputs)
+    if args.out and n_axes > 2:
+        raise ValueError("--out: a plot needs one or two swept parameters")
+    output = args.output or "force"
+    outputs = tuple(dict.fromkeys([output, "converged"]))
+    result = sweep_max_seepage(**grid, law=args.law or "linear", pore=args.pore or 2, outputs=outputs)
     if args.out:
-        if n_axes > 2:
-            raise ValueError("--out: a plot needs one or two swept parameters")
         import matplotlib
 
         matplotlib.use("Agg")
-        fig = result.plot(args.output)
+        fig = result.plot(output)
         fig.savefig(args.out, dpi=110)
     if args.json:
         print_json(result.to_json())
     else:
-        data = np.asarray(result[args.output], dtype=float)
+        data = np.asarray(result[output], dtype=float)
         shape = "x".join(str(n) for n in data.shape)
-        print(f"{args.output} over a {shape} grid ({', '.join(result.axes)}) on {result.devices} device(s):")
+        print(f"{output} over a {shape} grid ({', '.join(result.axes)}) on {result.devices} device(s):")
         print(f"  min {np.nanmin(data):.6g}   max {np.nanmax(data):.6g}   "
               f"converged {int(result['converged'].sum())}/{result['converged'].size}")
         if args.out:
@@ -66,21 +189,184 @@ def _sweep(args) -> int:
     return 0
 
 
+def _missing_cells(seeds, config) -> list:
+    """Seeds whose initialised cell is neither shipped (``jaxseep/data``) nor in the cache."""
+    from jaxseep.dem._cell import _cache_name, _data_dir, cache_dir
+
+    folders = (_data_dir(), cache_dir() / "cells")
+    return [s for s in seeds if not any((f / _cache_name(config, s)).exists() for f in folders)]
+
+
+def _compact(seeds) -> str:
+    """``[0, 1, 2, 5]`` -> ``"0-2,5"``."""
+    out, run = [], []
+    for s in sorted(seeds):
+        if run and s == run[-1] + 1:
+            run.append(s)
+            continue
+        if run:
+            out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
+        run = [s]
+    if run:
+        out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
+    return ",".join(out)
+
+
+def _sweep_dem(args) -> int:
+    from jaxseep.dem._cell import DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cache_dir, load_cell
+    from jaxseep.dem._cell_cli import _enable_compile_cache, _Progress
+    from jaxseep.sweep import sweep_cell
+
+    if args.eps_max is not None and not args.eps_max < 1:
+        raise ValueError(f"--eps-max: must lie in (0, 1), got {args.eps_max}")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed: must be non-negative, got {args.seed}")
+    seeds = [args.seed] if args.seed is not None else (args.seeds or [0])
+    ratios = np.asarray(sorted(PAPER_TABLE) if args.kmp_ratio is None else args.kmp_ratio, float)
+    config = CellConfig.small() if args.small else CellConfig()
+    cell_name = "small" if args.small else "default"
+    missing = _missing_cells(seeds, config)
+    if missing and not args.init_missing:
+        shipped = _compact(DEFAULT_SEEDS) if not args.small else "none"
+        flag = "--seed" if args.seed is not None else "--seeds"
+        raise ValueError(
+            f"{flag}: no initialised {cell_name} cell for seed{'s' if len(missing) > 1 else ''} "
+            f"{_compact(missing)} (shipped: "
+            f"{shipped}; cache: {cache_dir() / 'cells'}); add --init-missing to initialise it "
+            f"here (minutes per seed), or run 'jaxseep cell init --seed S --out FILE' first")
+    _enable_compile_cache()
+    if missing:
+        bar = _Progress(enabled=not args.quiet)
+        try:
+            for s in missing:
+                load_cell(s, config, progress=lambda st, d, t, s=s: bar(f"seed {s}: init {st}", d, t))
+        finally:
+            bar.close()
+    kw = {"plate_speed": 0.025 if args.plate_speed is None else args.plate_speed,
+          "eps_max": 0.7 if args.eps_max is None else args.eps_max,
+          "law": args.law, "dt": args.dt}
+    result = sweep_cell(seeds, ratios, config=config, **kw)
+    stats = result.ensemble("eps_star")
+    paper = dict(PAPER_TABLE) if not args.small else None
+    files = {}
+    if args.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        _save(result.plot("eps_star"), args.out)
+        files["plot"] = str(args.out)
+    if args.json:
+        out = result.to_json()
+        out.update(mode="dem", cell=cell_name, n_members=len(seeds) * ratios.size,
+                   ensemble={k: _json_list(v) for k, v in stats.items()},
+                   units={"eps": "plate travel / initial diameter", "plate_speed": "um/s",
+                          "dt": "s", "kmp_ratio": "kmp/kmm"})
+        if paper:
+            out["paper"] = {"kmp_ratio": sorted(paper), "eps_star": [paper[r] for r in sorted(paper)]}
+        if files:
+            out["files"] = files
+        print_json(out)
+        return 0
+    _print_table(result, stats, cell_name, paper)
+    for k, v in files.items():
+        print(f"wrote {k}: {v}")
+    return 0
+
+
+def _json_list(a):
+    a = np.asarray(a)
+    if a.dtype.kind in "iub":
+        return a.tolist()
+    return [None if not math.isfinite(v) else float(v) for v in a.astype(float)]
+
+
+def _print_table(result, stats, cell_name, paper) -> None:
+    f = result.fixed
+    seeds = [int(s) for s in result.axes["seed"]]
+    ratios = np.asarray(result.axes["kmp_ratio"], float)
+    eps = np.asarray(result["eps_star"], float)
+    before = np.asarray(result["seeped_before"], bool)
+    print(f"ε* of the {cell_name} cell ({f['law']} law, plate {f['plate_speed']:g} µm/s, "
+          f"dt {f['dt']:g} s, ε up to {f['eps_max']:g}): {len(seeds)} seed(s) x {ratios.size} "
+          f"kmp/kmm in one vmapped call on {result.devices} device(s), {f['wall_time_s']:.1f} s")
+
+    def cell(v, held, bef):
+        return "before" if bef else "held" if held else f"{v:.4f}"
+
+    seed_cols = seeds if len(seeds) <= 8 else []
+    head = f"  {'kmp/kmm':>8}" + "".join(f" {'seed ' + str(s):>8}" for s in seed_cols)
+    head += f" {'mean':>8} {'std':>8} {'min':>8} {'max':>8} {'n':>3}"
+    if paper:
+        head += f" {'paper':>6}"
+    print(head)
+    for j, r in enumerate(ratios):
+        row = f"  {r:>8.4g}"
+        row += "".join(f" {cell(eps[i, j], not np.isfinite(eps[i, j]), before[i, j]):>8}"
+                       for i in range(len(seed_cols)))
+        for k in ("mean", "std", "min", "max"):
+            v = stats[k][j]
+            row += f" {v:>8.4f}" if np.isfinite(v) else f" {'-':>8}"
+        row += f" {int(stats['n'][j]):>3}"
+        if paper:
+            match = [p for p in paper if abs(p - r) <= 1e-9 * max(abs(r), 1.0)]
+            row += f" {paper[match[0]]:>6.2f}" if match else f" {'':>6}"
+        print(row)
+    print(f"  (n: seeds that seeped during the compression; held: no seepage up to ε = "
+          f"{f['eps_max']:g}, so ε* >= {f['eps_max']:g}; before: seeped before the compression)")
+
+
 def register(subparsers) -> None:
     from jaxseep.analytic._cli import _pore_count
 
     p = subparsers.add_parser(
         "sweep",
-        help="max seepage force over a parameter grid (vectorised, sharded over devices)",
-        description="Max seepage force (SPEC §1) over the grid spanned by the parameters given "
-        "as START:STOP:NUM (log-spaced); the others are fixed values.",
+        help="a parameter grid in one vectorised, sharded call: max seepage force, or "
+        "ε* of the DEM cell over seeds x kmp/kmm (--dem)",
+        description="Analytic (default): the max seepage force (SPEC §1) over the grid spanned "
+        "by --kmp --kmm --rm --rp, each a value or START:STOP:NUM (log-spaced). --dem: ε* of the "
+        "paper's cell (SPEC §2) for every seed x kmp/kmm, one jitted, vmapped program, the batch "
+        "sharded over all devices; prints ε* per (seed, ratio) and the per-ratio mean, std "
+        "(ddof=1), min and max over the seeds. Units (--dem): µm, s; kmp/kmm dimensionless.",
     )
+    p.add_argument("--dem", action="store_true",
+                   help="the DEM cell sweep (ε* over --seeds x --kmp-ratio) instead of the analytic one")
+    a = p.add_argument_group("analytic sweep (default)")
     for name, example in (("kmp", "1e3:1e7:50"), ("kmm", "1e5"), ("rm", "1e-6"), ("rp", "2e-7:3e-6:40")):
-        p.add_argument(f"--{name}", type=_value_or_range(name), required=True, help=f"value or range, e.g. {example}")
-    p.add_argument("--law", default="linear", choices=("linear", "hertz"))
-    p.add_argument("--pore", type=_pore_count, default=2, help="membrane particles around the gap (default 2)")
-    p.add_argument("--output", default="force",
-                   choices=("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta"))
-    p.add_argument("--out", help="write a plot (PNG/PDF/SVG) of the output over the grid")
-    p.add_argument("--json", action="store_true", help="print the axes and values as JSON")
+        a.add_argument(f"--{name}", type=_value_or_range(name), default=None,
+                       help=f"value or range, e.g. {example} (required)")
+    a.add_argument("--pore", type=_pore_count, default=None, help="membrane particles around the gap (default 2)")
+    a.add_argument("--output", default=None,
+                   choices=("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta"),
+                   help="the output to print and plot (default force)")
+    d = p.add_argument_group("DEM sweep (--dem)")
+    d.add_argument("--kmp-ratio", type=_ratio_list, default=None,
+                   help="kmp/kmm: R, a list R1,R2,... or START:STOP:NUM (linear, ends included) "
+                   "(default: the paper's six, 0.0445,0.0593,0.0667,0.0711,0.0741,0.0762)")
+    seeds = d.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", type=_seed_list, default=None,
+                       help="packing seeds: N (0..N-1, as 'jaxseep cell --seeds'), A-B (inclusive) "
+                       "or a list 0,2,5-7 (default: seed 0; shipped default cells: 0-7)")
+    seeds.add_argument("--seed", type=int, default=None, help="a single packing seed")
+    d.add_argument("--small", action="store_true",
+                   help="the reduced cell (60 membrane, 136 cytoplasm particles); no paper overlay")
+    d.add_argument("--plate-speed", type=positive_float("plate-speed"), default=None,
+                   help="plate speed [µm/s] (default 0.025, the paper's)")
+    d.add_argument("--eps-max", type=positive_float("eps-max"), default=None,
+                   help="stop at this ε if no seepage (default 0.7)")
+    d.add_argument("--dt", type=positive_float("dt"), default=None,
+                   help="time step [s] (default: the cell's, 0.01)")
+    d.add_argument("--init-missing", action="store_true",
+                   help="initialise (and cache) the cells of seeds that are neither shipped nor "
+                   "cached, instead of refusing them")
+    d.add_argument("--quiet", action="store_true", help="no progress bar for --init-missing")
+    c = p.add_argument_group("both modes")
+    c.add_argument("--law", default=None, choices=("linear", "hertz"),
+                   help="contact law (default: linear; --dem: the cell's, linear)")
+    c.add_argument("--out", help="write a plot (PNG/PDF/SVG): the output over the grid, or (--dem) "
+                   "ε* against kmp/kmm, each seed and the mean ± std, with the paper's table for "
+                   "the default cell")
+    c.add_argument("--json", action="store_true",
+                   help="print one JSON object: axes, values (--dem: eps_star, eps_proxy, "
+                   "eps_margin, seeped_before, steps per seed x ratio), fixed, devices "
+                   "(--dem: and ensemble, the per-ratio statistics)")
     p.set_defaults(func=_sweep)

@@ -48,21 +48,69 @@ class SweepResult:
         """Plain lists, for ``json.dumps`` (non-finite values become ``None``)."""
 
         def clean(a):
-            a = np.asarray(a, dtype=float)
+            a = np.asarray(a)
+            if a.dtype.kind in "iub":  # counts and flags stay integers / booleans
+                return a.tolist()
+            a = a.astype(float)
             return np.where(np.isfinite(a), a, np.nan).tolist()
 
         out = {
             "axes": {k: np.asarray(v).tolist() for k, v in self.axes.items()},
             "fixed": self.fixed,
             "devices": self.devices,
-            "values": {k: clean(v) if v.dtype != bool else v.tolist() for k, v in self.values.items()},
+            "values": {k: clean(v) for k, v in self.values.items()},
         }
         return _nan_to_none(out)
 
-    def plot(self, output: str = "force", ax=None, **kwargs):
-        """A line (one axis) or a log–log colour map (two axes) of ``values[output]``."""
+    @property
+    def is_cell_sweep(self) -> bool:
+        """A DEM ensemble of :func:`sweep_cell` (axes ``seed`` and ``kmp_ratio``)."""
+        return list(self.axes) == ["seed", "kmp_ratio"]
+
+    def ensemble(self, output: str = "eps_star", over: str = "seed") -> Dict[str, np.ndarray]:
+        """Statistics of ``values[output]`` over the axis ``over`` (default: the seeds of a DEM
+        sweep), one entry per point of the other axes: ``mean``, ``std`` (sample standard
+        deviation, ``ddof=1``; 0 for one value), ``min``, ``max`` over the finite values and
+        ``n`` (how many were finite; NaN statistics where none). For a DEM sweep also
+        ``n_held`` (no seepage up to ``eps_max``: ``ε* >= eps_max``, not averaged) and
+        ``n_seeped_before`` (seeped before the compression), as
+        :func:`jaxseep.dem.eps_star_summary` counts them."""
+        names = list(self.axes)
+        if over not in names:
+            raise ValueError(f"over: not an axis of this sweep; choose from {names}")
+        if output not in self.values:
+            raise ValueError(f"output: unknown output {output!r}; choose from {list(self.values)}")
+        axis = names.index(over)
+        data = np.asarray(self.values[output], dtype=float)
+        ok = np.isfinite(data)
+        n = ok.sum(axis=axis)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            filled = np.where(ok, data, 0.0)
+            mean = np.where(n > 0, filled.sum(axis=axis) / np.maximum(n, 1), np.nan)
+            dev = np.where(ok, data - np.expand_dims(mean, axis), 0.0)
+            var = (dev ** 2).sum(axis=axis) / np.maximum(n - 1, 1)
+            std = np.where(n > 1, np.sqrt(var), np.where(n == 1, 0.0, np.nan))
+            lo = np.where(n > 0, np.min(np.where(ok, data, np.inf), axis=axis), np.nan)
+            hi = np.where(n > 0, np.max(np.where(ok, data, -np.inf), axis=axis), np.nan)
+        out = {"mean": mean, "std": std, "min": lo, "max": hi, "n": n}
+        if "seeped_before" in self.values:
+            before = np.asarray(self.values["seeped_before"], bool)
+            out["n_held"] = (~ok & ~before).sum(axis=axis)
+            out["n_seeped_before"] = before.sum(axis=axis)
+        return out
+
+    def plot(self, output: Optional[str] = None, ax=None, *, paper=None, **kwargs):
+        """A line (one axis) or a log–log colour map (two axes) of ``values[output]``; for a DEM
+        sweep (:func:`sweep_cell`), ``ε*`` against ``kmp/kmm``: each seed, the ensemble mean ±
+        std, held and seeped-before runs marked, and the paper's table (SPEC §2) overlaid when
+        the sweep used the paper's default cell (``paper``: None = that rule, False = never, or
+        a ``{ratio: ε*}`` dict). ``output`` defaults to ``"force"`` (analytic) or
+        ``"eps_star"`` (DEM)."""
         from matplotlib.figure import Figure
 
+        if self.is_cell_sweep:
+            return _plot_cell_sweep(self, output or "eps_star", ax=ax, paper=paper, **kwargs)
+        output = output or "force"
         names = list(self.axes)
         data = np.asarray(self.values[output], dtype=float)
         if ax is None:  # a plain Figure, not registered with pyplot (shown once in notebooks)
@@ -85,6 +133,59 @@ class SweepResult:
         else:
             raise ValueError(f"output: can plot one or two swept axes, this sweep has {len(names)}")
         return fig
+
+
+def _default_cell_digest() -> str:
+    from jaxseep.dem._cell import CellConfig
+
+    return CellConfig().digest()[:16]
+
+
+def _plot_cell_sweep(result: SweepResult, output: str, ax=None, paper=None, **kwargs):
+    """ε* (or a proxy) against kmp/kmm for a :func:`sweep_cell` result; see :meth:`SweepResult.plot`."""
+    from jaxseep.plots.cell import eps_star_table
+
+    ratios = np.asarray(result.axes["kmp_ratio"], float)
+    seeds = np.asarray(result.axes["seed"])
+    data = np.asarray(result.values[output], float)
+    stats = result.ensemble(output)
+    if paper is None:
+        paper = None if result.fixed.get("config") == _default_cell_digest() else False
+    order = np.argsort(ratios, kind="stable")
+    fig = eps_star_table(ratios[order], stats["mean"][order], stats["std"][order], paper=paper,
+                         ax=ax, **kwargs)
+    ax = fig.axes[0] if ax is None else ax
+    many = len(seeds) > 8
+    for i, s in enumerate(seeds):
+        color = "0.45" if many else f"C{1 + i % 9}"
+        ax.plot(ratios[order], data[i][order], "o", mfc="none", ms=5, mew=1.0, color=color,
+                alpha=0.8, label=("each seed" if i == 0 else None) if many else f"seed {s}")
+    before = np.asarray(result.values.get("seeped_before", np.zeros(data.shape, bool)), bool)
+    held = ~np.isfinite(data) & ~before
+    eps_max = result.fixed.get("eps_max")
+    if held.any() and eps_max is not None:
+        _, j = np.nonzero(held)
+        ax.plot(ratios[j], np.full(j.size, float(eps_max)), "^", color="0.3", ms=7, mfc="none",
+                label=f"held to ε = {eps_max:g} (ε* ≥ {eps_max:g})")
+    if before.any():
+        _, j = np.nonzero(before)
+        ax.plot(ratios[j], np.zeros(j.size), "x", color="C3", ms=7,
+                label="seeped before the compression")
+    ax.set_ylabel({"eps_star": "ε* (first seepage)", "eps_proxy": "ε* event-time proxy",
+                   "eps_margin": "ε* margin proxy"}.get(output, output))
+    from jaxseep.dem._cell import CellConfig
+
+    digest = result.fixed.get("config")
+    cell = ("default cell" if digest == _default_cell_digest() else
+            "small cell" if digest == CellConfig.small().digest()[:16] else f"cell {digest}")
+    bits = [cell, f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"]
+    if "law" in result.fixed:
+        bits.append(f"{result.fixed['law']} law")
+    if "plate_speed" in result.fixed:
+        bits.append(f"plate {result.fixed['plate_speed']:g} µm/s")
+    ax.set_title("DEM sweep: " + ", ".join(bits), fontsize=9)
+    ax.legend(fontsize=7, ncol=2 if len(seeds) > 3 else 1)
+    return fig
 
 
 def _nan_to_none(obj):
@@ -201,10 +302,14 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     ``eps_star`` (the exact detector, NaN when no seepage up to ``eps_max`` or when the cell
     seeped before the compression, as all proxies then), ``eps_proxy`` (event-time proxy), ``eps_margin`` (margin
     proxy), ``seeped_before`` and ``steps`` (engine steps run by each member); ``fixed`` holds
-    the protocol and ``wall_time_s``. ``config``: a :class:`jaxseep.dem.CellConfig` (default: the
-    paper's cell); ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``,
-    ``eps_max``, ...).
+    the protocol (``plate_speed``, ``check_every``, ``eps_max``, ``law``, ``dt``), the cell
+    recipe's digest ``config`` and ``wall_time_s``. :meth:`SweepResult.ensemble` gives the
+    per-ratio mean/std/min/max over the seeds, :meth:`SweepResult.plot` the ε*-kmp/kmm
+    figure. ``config``: a :class:`jaxseep.dem.CellConfig` (default: the paper's cell);
+    ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``eps_max``,
+    ``law``, ``dt``, ...). The CLI: ``jaxseep sweep --dem``.
     """
+    import inspect
     import time
 
     from jaxseep.dem import _proxies as P
@@ -232,7 +337,10 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
               "eps_margin": np.where(before, np.nan, res.eps_margin).reshape(shape),
               "seeped_before": res.seeped_before.reshape(shape),
               "steps": np.asarray(steps).reshape(shape)}
+    eps_max = setup_kw.get("eps_max", inspect.signature(P.proxy_setup).parameters["eps_max"].default)
     fixed = {"plate_speed": setups[0].plate_speed, "check_every": setups[0].check_every,
+             "eps_max": float(eps_max), "law": setup_kw.get("law") or config.law,
+             "dt": float(setups[0].params.dt),
              "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16]}
     return SweepResult(axes={"seed": np.asarray(seeds), "kmp_ratio": ratios}, values=values,
                        fixed=fixed, devices=int(mesh.devices.size))

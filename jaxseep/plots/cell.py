@@ -159,18 +159,23 @@ def stages(cell, *, figsize=(12.0, 3.4)):
 
 
 def eps_star_table(ratios, means, stds=None, *, paper=None, all_values=None,
-                   figsize=(5.5, 3.8)):
+                   figsize=(5.5, 3.8), ax=None):
     """Ensemble ``ε*`` (mean ± std, and each seed if ``all_values``) against ``kmp/kmm``
-    beside the paper's table (SPEC §2)."""
+    beside the paper's table (SPEC §2; ``paper``: None = that table, a ``{ratio: ε*}`` dict,
+    or False for none). ``ax``: draw into these axes instead of a new figure."""
     from jaxseep.dem._cell import PAPER_TABLE
 
     paper = PAPER_TABLE if paper is None else paper
-    fig = _figure(figsize)
-    ax = fig.add_subplot()
-    pr = np.array(sorted(paper))
-    ax.plot(pr, [paper[r] for r in pr], "ks--", label="paper (Fig. 11)")
-    ax.fill_between(pr, [paper[r] - 0.1 for r in pr], [paper[r] + 0.1 for r in pr],
-                    color="0.85", label="paper ± 0.1")
+    if ax is None:
+        fig = _figure(figsize)
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    if paper is not False:
+        pr = np.array(sorted(paper))
+        ax.plot(pr, [paper[r] for r in pr], "ks--", label="paper (Fig. 11)")
+        ax.fill_between(pr, [paper[r] - 0.1 for r in pr], [paper[r] + 0.1 for r in pr],
+                        color="0.85", label="paper ± 0.1")
     m = np.array([np.nan if v is None else v for v in means], float)
     s = None if stds is None else np.array([np.nan if v is None else v for v in stds], float)
     ax.errorbar(ratios, m, yerr=s, fmt="o-", color="C0", capsize=3, label="jaxseep (mean ± std)")

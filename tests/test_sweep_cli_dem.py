@@ -1,0 +1,180 @@
+"""``jaxseep sweep --dem`` (issue 6): the CLI's DEM sweep is :func:`jaxseep.sweep.sweep_cell`,
+labelled, with the per-ratio ensemble statistics and the ε*-kmp/kmm figure; its errors are one
+line naming the option, exit 2, nothing written."""
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from jaxseep.cli import main
+
+SEEDS, RATIOS = (0, 1), (0.0445, 0.0593)
+# the default (shipped) cells at 40x the paper's plate speed: real ε* (0.09-0.29) in 3500 steps
+# per member; one compilation shared by the CLI run and the direct call (about 50 s here)
+KW = dict(plate_speed=1.0, eps_max=0.7)
+ARGV = ["sweep", "--dem", "--seeds", "0-1", "--kmp-ratio", "0.0445,0.0593", "--plate-speed", "1"]
+
+
+def run_cli(argv):
+    """``main(argv)`` in-process: (exit code, stdout, stderr); argparse errors exit 2 too."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(argv)
+        except SystemExit as exc:
+            rc = exc.code
+    return rc, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    from jaxseep.sweep import sweep_cell
+
+    png = tmp_path_factory.mktemp("sweep_dem") / "eps_star.png"
+    rc, out, err = run_cli([*ARGV, "--json", "--out", str(png)])
+    assert rc == 0, err
+    direct = sweep_cell(SEEDS, RATIOS, **KW)
+    return json.loads(out), direct, png
+
+
+def _floats(values):
+    return np.array([[np.nan if v is None else v for v in row] for row in values], float)
+
+
+def test_json_is_sweep_cell_called_directly(swept):
+    out, direct, _ = swept
+    assert list(out["axes"]) == ["seed", "kmp_ratio"]
+    assert out["axes"]["seed"] == list(SEEDS) and out["axes"]["kmp_ratio"] == list(RATIOS)
+    assert out["mode"] == "dem" and out["cell"] == "default" and out["devices"] >= 1
+    assert out["n_members"] == len(SEEDS) * len(RATIOS)
+    for key in ("eps_star", "eps_proxy", "eps_margin"):
+        got = _floats(out["values"][key])
+        assert got.shape == (len(SEEDS), len(RATIOS))
+        np.testing.assert_array_equal(got, direct[key])  # the same numbers, bit for bit
+    assert out["values"]["seeped_before"] == direct["seeped_before"].tolist()
+    assert out["values"]["steps"] == direct["steps"].tolist()
+    eps = direct["eps_star"]
+    assert np.isfinite(eps).all() and np.all((eps > 0) & (eps < 0.7))  # real ε*, not held
+    assert np.all(eps[:, 1] > eps[:, 0])  # ε* grows with kmp/kmm
+    fixed = out["fixed"]
+    assert fixed["plate_speed"] == 1.0 and fixed["eps_max"] == 0.7 and fixed["law"] == "linear"
+    assert fixed["config"] == direct.fixed["config"]
+
+
+def test_json_ensemble_is_the_per_ratio_statistics_over_seeds(swept):
+    out, direct, _ = swept
+    ens = out["ensemble"]
+    eps = direct["eps_star"]
+    np.testing.assert_allclose(ens["mean"], eps.mean(axis=0), rtol=1e-14)
+    np.testing.assert_allclose(ens["std"], eps.std(axis=0, ddof=1), rtol=1e-12)
+    np.testing.assert_array_equal(ens["min"], eps.min(axis=0))
+    np.testing.assert_array_equal(ens["max"], eps.max(axis=0))
+    assert ens["n"] == [2, 2] and ens["n_held"] == [0, 0] and ens["n_seeped_before"] == [0, 0]
+    assert out["paper"]["kmp_ratio"][0] == 0.0445 and out["paper"]["eps_star"][0] == 0.22
+
+
+def test_plot_is_written(swept):
+    out, _, png = swept
+    assert out["files"]["plot"] == str(png)
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_text_table_lists_every_seed_and_the_paper(swept, capsys):
+    from jaxseep._sweep_cli import _print_table
+    from jaxseep.dem import PAPER_TABLE
+
+    _, direct, _ = swept
+    _print_table(direct, direct.ensemble(), "default", dict(PAPER_TABLE))
+    text = capsys.readouterr().out
+    assert "seed 0" in text and "seed 1" in text and "mean" in text and "paper" in text
+    assert f"{direct['eps_star'][0, 0]:.4f}" in text and "0.22" in text
+
+
+def test_ensemble_counts_held_and_seeped_before_runs():
+    from jaxseep.sweep import SweepResult
+
+    eps = np.array([[0.2, np.nan, np.nan], [0.3, 0.5, np.nan], [0.4, np.nan, np.nan]])
+    before = np.array([[False, True, False], [False, False, False], [False, False, True]])
+    res = SweepResult(axes={"seed": np.arange(3), "kmp_ratio": np.array([0.05, 0.06, 0.07])},
+                      values={"eps_star": eps, "seeped_before": before}, devices=1,
+                      fixed={"eps_max": 0.7, "law": "linear", "plate_speed": 1.0, "config": "x"})
+    ens = res.ensemble()
+    np.testing.assert_allclose(ens["mean"][:2], [0.3, 0.5])
+    np.testing.assert_allclose(ens["std"][:2], [0.1, 0.0])
+    assert np.isnan(ens["mean"][2]) and np.isnan(ens["std"][2])
+    assert ens["n"].tolist() == [3, 1, 0]
+    assert ens["n_held"].tolist() == [0, 1, 2] and ens["n_seeped_before"].tolist() == [0, 1, 1]
+    fig = res.plot()  # held runs at eps_max, seeped-before at 0; no paper overlay (custom cell)
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert "seed 0" in labels and not any("paper" in s for s in labels)
+    assert any("held" in s for s in labels) and any("before" in s for s in labels)
+
+
+def test_ratio_and_seed_lists():
+    from jaxseep._sweep_cli import _ratio_list, _seed_list
+
+    np.testing.assert_allclose(_ratio_list("0.0445:0.0762:4"), np.linspace(0.0445, 0.0762, 4))
+    assert _ratio_list("0.0445,0.0593").tolist() == [0.0445, 0.0593]
+    assert _ratio_list("0.05").tolist() == [0.05]
+    assert _seed_list("4") == [0, 1, 2, 3]  # as `jaxseep cell --seeds 4`
+    assert _seed_list("0-3") == [0, 1, 2, 3] and _seed_list("0,2,5-7") == [0, 2, 5, 6, 7]
+
+
+ANALYTIC = ["--kmp", "1e3:1e5:3", "--kmm", "1e5", "--rm", "1e-6", "--rp", "1e-6"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["--dem", "--kmp", "1e5"], "--kmp"),
+        (["--dem", "--rp", "1e-6"], "--rp"),
+        (["--dem", "--pore", "3"], "--pore"),
+        (["--dem", "--output", "y"], "--output"),
+        ([*ANALYTIC, "--kmp-ratio", "0.05"], "--kmp-ratio"),
+        ([*ANALYTIC, "--seeds", "0-1"], "--seeds"),
+        ([*ANALYTIC, "--plate-speed", "1"], "--plate-speed"),
+        ([*ANALYTIC, "--small"], "--small"),
+        (["--kmp", "1e3:1e5:3", "--kmm", "1e5", "--rm", "1e-6"], "--rp"),
+        (["--dem", "--kmp-ratio", "-0.05"], "--kmp-ratio"),
+        (["--dem", "--kmp-ratio", "0"], "--kmp-ratio"),
+        (["--dem", "--kmp-ratio", "0.05,abc"], "--kmp-ratio"),
+        (["--dem", "--kmp-ratio", "0.05:0.07:1"], "--kmp-ratio"),
+        (["--dem", "--kmp-ratio", "0.05,0.05"], "--kmp-ratio"),
+        (["--dem", "--seeds", "0,99"], "--seeds"),
+        (["--dem", "--seed", "99"], "--seed"),
+        (["--dem", "--seed", "-1"], "--seed"),
+        (["--dem", "--seeds", "3-1"], "--seeds"),
+        (["--dem", "--seeds", "0", "--seed", "1"], "--seed"),
+        (["--dem", "--small", "--seeds", "0-1"], "--seeds"),  # no shipped small cells
+        (["--dem", "--eps-max", "1.5"], "--eps-max"),
+        (["--dem", "--plate-speed", "-1"], "--plate-speed"),
+        (["--dem", "--law", "cubic"], "--law"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_naming_the_option(argv, option, tmp_path, monkeypatch):
+    import jaxseep.sweep
+
+    def never(*a, **k):
+        raise AssertionError("the sweep ran")
+
+    monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path / "cache"))  # only the shipped cells exist
+    monkeypatch.setattr(jaxseep.sweep, "sweep_cell", never)
+    png = tmp_path / "map.png"
+    rc, out, err = run_cli(["sweep", *argv, "--out", str(png)])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and option in lines[0] and "Traceback" not in err, err
+    assert out == "" and not png.exists()
+
+
+@pytest.mark.parametrize("name", ["missing/eps.png", "eps.txt"])
+def test_bad_plot_path_is_refused_before_the_run(name, tmp_path, monkeypatch):
+    import jaxseep.sweep
+
+    monkeypatch.setattr(jaxseep.sweep, "sweep_cell", lambda *a, **k: pytest.fail("the sweep ran"))
+    rc, out, err = run_cli(["sweep", "--dem", "--out", str(tmp_path / name)])
+    assert rc == 2 and "--out" in err and len(err.strip().splitlines()) == 1 and out == ""
