@@ -213,14 +213,18 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
     bargs = _batched_args(stacked, b)
     z, f0, lim = jnp.zeros((), jnp.int32), jnp.zeros((), bool), jnp.asarray(2 ** 30, jnp.int32)
     last = {}
+    member_times = []  # per call of seq(): seconds of each member's chunk
 
     def seq():
-        outs = []
+        outs, times = [], []
         for p, s, nb in starts:
+            t0 = time.perf_counter()
             out = single(p, s, nb, f0, z, lim)
             jax.block_until_ready(out)
+            times.append(time.perf_counter() - t0)
             outs.append(out)
         last["sequential"] = outs
+        member_times.append(times)
         return outs
 
     def bat():
@@ -251,6 +255,7 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
         reb["vmap_of_single_counted_per_member"] = _builds(last["vmap_of_single"][1],
                                                            stacked[2]).tolist()
     row["rebuilds"] = reb
+    row["sequential_member_seconds_min"] = np.min(np.array(member_times[1:]), axis=0).tolist()
     flags = [int(o[3]) for o in last["sequential"]] + np.asarray(last["batched"][3]).tolist()
     row["flags_all_zero"] = not any(flags)
     f_seq = np.stack([np.asarray(o[5][1]) for o in last["sequential"]])
@@ -261,6 +266,33 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
     row["speedup_batched_over_sequential"] = (row["batched"]["cell_steps_per_s_best"]
                                               / row["sequential"]["cell_steps_per_s_best"])
     return row
+
+
+def _rebuild_cost(phases, n_steps):
+    """Cost of one neighbour-table rebuild inside the compiled chunk, from the sequential runs:
+    each member's chunk time (best over rounds and rows) against its own rebuild count, both
+    windows together, fitted by a straight line (slope: seconds per rebuild; intercept: the
+    chunk without rebuilds)."""
+    best = {}
+    for phase, rows in phases.items():
+        for row in rows:
+            for k, (tm, nb) in enumerate(zip(row["sequential_member_seconds_min"],
+                                             row["rebuilds"]["sequential_per_member"])):
+                key = (phase, k)
+                best[key] = (min(tm, best.get(key, (np.inf, nb))[0]), nb)
+    t = np.array([v[0] for v in best.values()])
+    nb = np.array([v[1] for v in best.values()], float)
+    if len(set(nb)) < 2:
+        return {"rebuild_in_scan_s": float("nan"), "rebuild_fit_points": len(t)}
+    slope, icpt = np.polyfit(nb, t, 1)
+    resid = t - (slope * nb + icpt)
+    return {"rebuild_in_scan_s": float(slope), "step_in_scan_s": float(icpt / n_steps),
+            "rebuild_fit_points": len(t), "rebuild_fit_rms_residual_s": float(
+                np.sqrt(np.mean(resid ** 2))),
+            "rebuild_fit_note": "per-member sequential chunk seconds = intercept + slope x own "
+                                "rebuilds (both windows): slope = one rebuild inside the "
+                                "compiled scan (cond, build, carry), intercept / n_steps = one "
+                                "step without rebuild"}
 
 
 def _vmap_of_single(setup, n_steps):
@@ -441,9 +473,6 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
             row = _time_batch(setup, b, n_steps, rounds if phase == "compression"
                               else max(2, rounds - 1), vm, phase)
             reb = row["rebuilds"]
-            extra = (reb["batched_tables_built"] - reb["sequential_total"]) * units["build_s"]
-            row["extra_rebuild_seconds_estimate"] = extra
-            row["extra_rebuild_share_of_batched_time"] = extra / row["batched"]["seconds_min"]
             rows.append(row)
             msg = (f"dem_ensemble: {phase}, B={b}: sequential "
                    f"{row['sequential']['cell_steps_per_s_best']:,.0f}, batched "
@@ -454,6 +483,17 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
                 f"batched {reb['batched_tables_built']} ({reb['batched_rebuild_steps']} rebuild "
                 "steps)")
     rows = phases["compression"]
+    units.update(_rebuild_cost(phases, n_steps))
+    for row in rows + phases["relaxation"]:
+        reb = row["rebuilds"]
+        extra = (reb["batched_tables_built"] - reb["sequential_total"])
+        row["extra_tables_built_by_batching"] = extra
+        row["extra_rebuild_seconds_estimate"] = extra * units["rebuild_in_scan_s"]
+        row["extra_rebuild_share_of_batched_time"] = (row["extra_rebuild_seconds_estimate"]
+                                                      / row["batched"]["seconds_min"])
+        log(f"dem_ensemble: {row['phase']}, B={row['B']}: the {extra} extra table builds of the "
+            f"batched call explain about {100 * row['extra_rebuild_share_of_batched_time']:.0f}"
+            " % of its time")
     out = {
         "cell": "CellConfig() (default: paper's cell)", "n_particles": setup["starts"][0][1].n,
         "n_steps": n_steps, "check_every": CHECK_EVERY, "plate_speed_um_per_s": PLATE_SPEED,
