@@ -16,10 +16,16 @@ reads back the ``Loop time`` (the timed loop only: no start-up, no reading of th
 dump of the final positions. The physics, term by term against
 :func:`benchmarks.dem_speed.numpy_dense_steps`:
 
-* contacts: ``pair_style granular`` with per type pair ``hooke kn damp`` where
-  ``kn = k_pair * Reff`` (each type has one radius, so the engine's ``k_pair Reff overlap`` is a
-  per-pair constant times the overlap), ``damping velocity`` (``F = -damp v_n``, the engine's
-  dashpot), ``tangential linear_nohistory 0 0`` (no tangential force, as the engine);
+* contacts, two ways, both exactly the engine's linear law (each type has one radius and one
+  mass, so the engine's ``k_pair Reff overlap`` is a per-type-pair constant ``kn`` times the
+  overlap, and its dashpot ``dashpot v_n`` a per-type-pair constant times ``v_n``):
+
+  - ``contact="hybrid"`` (the default, the faster): ``pair_style hybrid`` of three classic
+    ``gran/hooke`` styles, one per type pair, each with its ``kn = k_pair Reff`` and
+    ``gamman = dashpot / meff`` (gran/hooke damps by ``meff gamman v_n``, ``meff`` the pair's
+    reduced mass), friction ``xmu = 0`` (no tangential force, as the engine);
+  - ``contact="granular"``: ``pair_style granular`` with per type pair ``hooke kn damp``,
+    ``damping velocity`` (``F = -damp v_n``), ``tangential linear_nohistory 0 0``;
 * ring bonds: ``bond_style harmonic`` with ``K = kmm (r_i + r_j)/2 / 4`` and ``r0`` the engine's
   rest length (LAMMPS ``E = K (r - r0)^2``, so ``F = kmm Rm (r - r0)/2``: the engine's tensile
   law while the bond is stretched; the engine's law is tension only, so the peer checks that
@@ -124,16 +130,13 @@ def _g(v) -> str:
     return repr(float(v))  # round-trip exact
 
 
-def write_inputs(folder, state, pk, n_steps, skin, dump=True, contact="granular"):
+def write_inputs(folder, state, pk, n_steps, skin, dump=True, contact="hybrid"):
     """Write ``data.cell`` and ``in.cell`` for ``n_steps`` of the engine's physics from ``state``
     (:func:`benchmarks.dem_speed.cell_like_system`'s kind: types MEMBRANE = 0, CYTOPLASM = 1,
     one radius per type) with the parameters ``pk`` (``dt`` included). Returns the path of the
-    input script and the smallest bond extension at the start.
-
-    ``contact="gran/hooke"`` replaces the contacts by LAMMPS's classic ``pair_style gran/hooke``
-    (the style the issue first timed): one ``kn`` for all pairs (the cytoplasm pair's) and a
-    damping weighted by the pair's reduced mass (exact for cytoplasm pairs only), so NOT the
-    engine's physics: a speed reference only."""
+    input script and the smallest bond extension at the start. ``contact`` picks the pair style
+    of the contacts, both the engine's law (see the module's docstring): ``"hybrid"`` (one
+    ``gran/hooke`` per type pair, the faster) or ``"granular"``."""
     x = np.asarray(state.pos[0], float)
     y = np.asarray(state.pos[1], float)
     vx = np.asarray(state.vel[0], float)
@@ -206,13 +209,21 @@ def write_inputs(folder, state, pk, n_steps, skin, dump=True, contact="granular"
             kn = k * reff(rad[a], rad[b])
             lines.append(f"pair_coeff {a} {b} hooke {_g(kn)} {_g(pk['dashpot'])} damping "
                          "velocity tangential linear_nohistory 0.0 0.0")
-    elif contact == "gran/hooke":
-        kn = pk["k_cytoplasm"] * reff(rad[2], rad[2])
-        meff = 0.5 * pk["density"] * math.pi * rad[2] ** 2
-        lines += [f"pair_style gran/hooke {_g(kn)} NULL {_g(pk['dashpot'] / meff)} NULL 0.0 0",
-                  "pair_coeff * *"]
+    elif contact == "hybrid":
+        # one gran/hooke per type pair: its kn = k_pair Reff, its gamman = dashpot / meff
+        # (gran/hooke damps by meff gamman v_n, and each type pair has one reduced mass)
+        subs = []
+        for (a, b), k in kpair.items():
+            ma = pk["density"] * math.pi * rad[a] ** 2
+            mb = pk["density"] * math.pi * rad[b] ** 2
+            meff = ma * mb / (ma + mb)
+            subs.append(f"gran/hooke {_g(k * reff(rad[a], rad[b]))} NULL "
+                        f"{_g(pk['dashpot'] / meff)} NULL 0.0 0")
+        lines.append("pair_style hybrid " + " ".join(subs))
+        for n_sub, (a, b) in enumerate(kpair, 1):
+            lines.append(f"pair_coeff {a} {b} gran/hooke {n_sub}")
     else:
-        raise ValueError(f"contact: 'granular' or 'gran/hooke', not {contact!r}")
+        raise ValueError(f"contact: 'hybrid' or 'granular', not {contact!r}")
     lines += ["bond_style harmonic"]
     for (kb, r0), bt in btypes.items():
         lines.append(f"bond_coeff {bt} {_g(kb)} {_g(r0)}")
@@ -260,8 +271,11 @@ def _run(folder, ranks=1, timeout=600):
     if not m:
         raise RuntimeError(f"no Loop time in the LAMMPS log:\n{log[-2000:]}")
     nb = re.search(r"Neighbor list builds\s*=\s*(\d+)", log)
+    cpu = re.search(r"([0-9.]+)% CPU use", log)
     return {"loop_s": float(m.group(1)), "procs": int(m.group(2)), "steps": int(m.group(3)),
-            "neighbor_builds": int(nb.group(1)) if nb else None, "log": log}
+            "neighbor_builds": int(nb.group(1)) if nb else None,
+            # LAMMPS's "% CPU use": CPU seconds per loop second, averaged over the ranks
+            "cpu_use": float(cpu.group(1)) / 100 if cpu else None, "log": log}
 
 
 def _read_dump(path, n):
@@ -273,7 +287,7 @@ def _read_dump(path, n):
     return arr[order, 1], arr[order, 2], arr[order, 3], arr[order, 4]
 
 
-def lammps_trajectory(state, pk, n_steps, skin, ranks=1, contact="granular"):
+def lammps_trajectory(state, pk, n_steps, skin, ranks=1, contact="hybrid"):
     """``(x, y, info)``: positions after ``n_steps`` of LAMMPS from ``state``; ``info`` has the
     loop time, the neighbour builds and ``min_bond_extension`` (at the start and at the end:
     positive means every bond stretched, where the harmonic bond equals the engine's law)."""
@@ -294,7 +308,7 @@ class Timer:
     """Repeated timed runs of ``n_steps`` with ``ranks`` MPI ranks, the inputs written once;
     ``__call__`` runs once and returns the loop seconds (LAMMPS's ``Loop time``)."""
 
-    def __init__(self, state, pk, n_steps, skin, ranks=1, contact="granular"):
+    def __init__(self, state, pk, n_steps, skin, ranks=1, contact="hybrid"):
         self.folder = tempfile.mkdtemp(prefix="jaxseep-lmp-")
         write_inputs(self.folder, state, pk, n_steps, skin, dump=False, contact=contact)
         self.ranks = ranks
@@ -310,7 +324,7 @@ class Timer:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def lammps_steps_per_s(state, pk, n_steps, skin, ranks=1, repeats=5, contact="granular"):
+def lammps_steps_per_s(state, pk, n_steps, skin, ranks=1, repeats=5, contact="hybrid"):
     """``{"steps_per_s_best", "steps_per_s_median", ...}`` of LAMMPS on this system."""
     timer = Timer(state, pk, n_steps, skin, ranks=ranks, contact=contact)
     try:

@@ -9,8 +9,9 @@ beside it a straightforward NumPy dense (all-pairs) implementation of the same p
 trajectory is first checked against the engine's, and two optional peers on the same system
 with the same physics, each trajectory checked against the engine's after 100 steps first:
 JAX-MD (its neighbour list, forces by hand or by autodiff of the energy) and LAMMPS
-(``pair_style granular`` hooke contacts, harmonic ring bonds, harmonic walls; serial and 2 MPI
-ranks, timed by its own ``Loop time``; see ``benchmarks/_lammps_peer.py``). All contenders
+(hooke contacts by one ``gran/hooke`` per type pair, or by ``pair_style granular``; harmonic
+ring bonds, harmonic walls; serial and 2 MPI ranks, timed by its own ``Loop time``; see
+``benchmarks/_lammps_peer.py``). All contenders
 run in interleaved rounds, at the engine's default neighbour skin and at a tuned one; the load
 average is recorded. Writes ``benchmarks/results/dem_speed.json``.
 
@@ -158,9 +159,13 @@ def _jax_timed(fn, info=None):
     import jax
 
     def timed():
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = jax.block_until_ready(fn())
-        return time.perf_counter() - t0, (info(out) if info is not None else None)
+        sec = time.perf_counter() - t0
+        extra = info(out) if info is not None else None
+        if not isinstance(extra, dict):
+            extra = {} if extra is None else {"neighbor_builds": extra}
+        return sec, dict(extra, cpu_s=time.process_time() - c0)
 
     timed.warmup = lambda: jax.block_until_ready(fn())
     return timed
@@ -169,34 +174,44 @@ def _jax_timed(fn, info=None):
 def _timed_rounds(contenders, n_steps, rounds, log=None):
     """Every contender warmed up (compiled) first, then timed in interleaved rounds
     (A B C A B C ...), so that load from other processes on a shared machine biases none of
-    them. A contender is a zero-argument call returning ``(seconds, info)`` (``info`` a dict
-    of extra numbers, or an int of neighbour builds, or None), with an optional ``warmup``.
-    Returns ``{name: {"steps_per_s_best", "steps_per_s_median", ...}}``."""
+    them. A contender is a zero-argument call returning ``(seconds, info)``, ``info`` a dict
+    of extra numbers (the last round's are kept) with ``cpu_s``: the CPU seconds the timed
+    process(es) used, all threads and ranks (so ``cpu_use = cpu_s / seconds``: 1.0 = one core
+    busy throughout; below it the process waited for a core, the machine's load; MPI ranks
+    waiting for each other poll, and count), with an optional ``warmup``. Returns ``{name:
+    {"steps_per_s_best", "steps_per_s_median", "cpu_use_best_round", "steps_per_cpu_s_best",
+    "steps_per_cpu_s_median", ...}}``: steps per CPU second is the measure the load biases
+    least."""
     for fn in contenders.values():
         getattr(fn, "warmup", fn)()
     times = {k: [] for k in contenders}
+    cpu = {k: [] for k in contenders}
     extra = {}
     for _ in range(rounds):
         for key, fn in contenders.items():
             sec, info = fn()
+            info = dict(info or {})
             times[key].append(sec)
-            if info is not None:
-                extra[key] = info
+            cpu[key].append(info.pop("cpu_s", None))
+            extra[key] = info
     timings = {}
     for key, ts in times.items():
         row = {"steps_per_s_best": n_steps / min(ts),
                "steps_per_s_median": n_steps / float(np.median(ts))}
-        info = extra.get(key)
-        if isinstance(info, dict):
-            row.update(info)
-        elif info is not None:
-            row["neighbor_builds"] = info
+        if None not in cpu[key]:
+            row["cpu_use_best_round"] = cpu[key][int(np.argmin(ts))] / min(ts)
+            row["steps_per_cpu_s_best"] = n_steps / min(cpu[key])
+            row["steps_per_cpu_s_median"] = n_steps / float(np.median(cpu[key]))
+        row.update(extra[key])
         timings[key] = row
         if log is not None:
             log(f"dem_speed: {key}: {row['steps_per_s_best']:,.0f} steps/s (best of {rounds}), "
                 f"median {row['steps_per_s_median']:,.0f}" +
                 (f", {row['neighbor_builds']} neighbour builds" if "neighbor_builds" in row
-                 else ""))
+                 else "") +
+                (f", CPU use {row['cpu_use_best_round']:.2f} (best round), "
+                 f"{row['steps_per_cpu_s_best']:,.0f} steps per CPU s"
+                 if "cpu_use_best_round" in row else ""))
     return timings
 
 
@@ -376,24 +391,27 @@ def _jax_md_contenders(state, pk, n_steps, skin, suffix=""):
     return out
 
 
-def _lammps_contenders(state, pk, n_steps, skin, suffix="", gran_hooke=False):
+def _lammps_contenders(state, pk, n_steps, skin, suffix="", granular=False):
     """LAMMPS's contenders, serial and 2 MPI ranks: each call is a run of the ``lmp``
-    executable, its seconds LAMMPS's own ``Loop time`` (no start-up, no input reading). With
-    ``gran_hooke``, also ``lammps_gran_hooke_serial``: the classic ``pair_style gran/hooke``,
-    NOT the same physics (one stiffness for all pairs), a speed reference only."""
+    executable, its seconds LAMMPS's own ``Loop time`` (no start-up, no input reading).
+    ``lammps_serial``/``lammps_mpi2``: contacts by one ``gran/hooke`` per type pair (``pair_style
+    hybrid``); with ``granular``, also ``lammps_granular_serial``/``_mpi2``: by ``pair_style
+    granular`` (the same physics, slower)."""
     from benchmarks import _lammps_peer as lp
 
     out = {}
-    runs = [(1, "granular", "serial"), (2, "granular", "mpi2")]
-    if gran_hooke:
-        runs.append((1, "gran/hooke", "gran_hooke_serial"))
+    runs = [(1, "hybrid", "serial"), (2, "hybrid", "mpi2")]
+    if granular:
+        runs += [(1, "granular", "granular_serial"), (2, "granular", "granular_mpi2")]
     for ranks, contact, label in runs:
         timer = lp.Timer(state, pk, n_steps, skin, ranks=ranks, contact=contact)
 
         def timed(timer=timer):
             sec = timer()
             return sec, {"neighbor_builds": timer.last["neighbor_builds"],
-                         "ranks": timer.last["procs"]}
+                         "ranks": timer.last["procs"],
+                         "cpu_s": (None if timer.last["cpu_use"] is None else
+                                   timer.last["cpu_use"] * sec * timer.last["procs"])}
 
         timed.close = timer.close
         out[f"lammps_{label}{suffix}"] = timed
@@ -443,7 +461,8 @@ def run(quick: bool = False) -> dict:
     results["float64_transient_after_construction"] = {
         "steps_per_s_scan": tr["steps_per_s_best"],
         "steps_per_s_scan_median": tr["steps_per_s_median"],
-        "neighbor_builds": tr["neighbor_builds"], "flags": tr["flags"]}
+        "neighbor_builds": tr["neighbor_builds"], "flags": tr["flags"],
+        "cpu_use_best_round": tr.get("cpu_use_best_round")}
     log("dem_speed: float64, transient after construction: "
         f"{tr['steps_per_s_best']:,.0f} steps/s, {tr['neighbor_builds']} builds")
     # settle the packing first (strong drag, plate at rest), untimed; then a quasi-static
@@ -523,24 +542,25 @@ def run(quick: bool = False) -> dict:
             "min_bond_extension_um_start_end": linfo["min_bond_extension"],
             "version": info["version"], "pypi_version": _lammps_version(), "float": "float64",
             "note": "the lmp executable in a subprocess, timed by its own Loop time (start-up "
-                    "and input reading excluded); pair_style granular hooke + damping velocity, "
-                    "no tangential force, bond_style harmonic (the bonds stay stretched, where "
-                    "it equals the engine's tension-only law), fix wall/harmonic, fix viscous, "
-                    "fix nve; neighbor skin = the engine's, neigh_modify delay 0 every 1 check "
-                    "yes; see benchmarks/_lammps_peer.py"}
+                    "and input reading excluded). lammps_serial/_mpi2: contacts by pair_style "
+                    "hybrid of one gran/hooke per type pair (kn = k_pair Reff, gamman = dashpot "
+                    "/ meff, no friction); lammps_granular_*: by pair_style granular hooke + "
+                    "damping velocity, no tangential force (the same physics, slower). Both: "
+                    "bond_style harmonic (the bonds stay stretched, where it equals the "
+                    "engine's tension-only law), fix wall/harmonic, fix viscous, fix nve; "
+                    "neighbor skin = the engine's, neigh_modify delay 0 every 1 check yes; "
+                    "see benchmarks/_lammps_peer.py"}
         log(f"dem_speed: LAMMPS {info['version']} trajectory vs engine after {n_check} steps: "
             f"{dev_l:.2e} µm serial, {dev_l2:.2e} µm on 2 ranks")
-        hx, hy, _ = lp.lammps_trajectory(state, pk, n_check, skin=default_skin,
-                                         contact="gran/hooke")
-        results["lammps"]["gran_hooke_trajectory_max_deviation_um_vs_engine"] = float(
-            max(np.max(np.abs(hx - engine_pos[0])), np.max(np.abs(hy - engine_pos[1]))))
-        results["lammps"]["gran_hooke_note"] = (
-            "lammps_gran_hooke_serial: pair_style gran/hooke (the style first timed in issue "
-            "4), one kn for all pairs (the cytoplasm pair's) and reduced-mass damping: NOT the "
-            "engine's physics (see its trajectory deviation), a speed reference only")
+        gx, gy, _ = lp.lammps_trajectory(state, pk, n_check, skin=default_skin,
+                                         contact="granular")
+        results["lammps"]["granular_trajectory_max_deviation_um_vs_engine"] = float(
+            max(np.max(np.abs(gx - engine_pos[0])), np.max(np.abs(gy - engine_pos[1]))))
+        log(f"dem_speed: LAMMPS pair_style granular trajectory vs engine: "
+            f"{results['lammps']['granular_trajectory_max_deviation_um_vs_engine']:.2e} µm")
         for suffix, skin, _ in skins:
             contenders.update(_lammps_contenders(state, pk, n_steps, skin, suffix,
-                                                 gran_hooke=not suffix))
+                                                 granular=not suffix))
 
     try:
         results["timings"] = _timed_rounds(contenders, n_steps, rounds, log=log)
