@@ -38,6 +38,7 @@ from __future__ import annotations
 import glob
 import math
 import os
+import subprocess
 import sys
 import time
 
@@ -428,6 +429,42 @@ def _lammps_version():
         else None
 
 
+def _lammps_check(state, pk, n_check, skin, engine_pos, log):
+    """The ``results["lammps"]`` entry: LAMMPS's version and its trajectories after ``n_check``
+    steps against the engine's positions ``engine_pos`` (serial, 2 ranks, and with
+    ``pair_style granular``)."""
+    from benchmarks import _lammps_peer as lp
+
+    def dev(contact="hybrid", ranks=1):
+        x, y, info = lp.lammps_trajectory(state, pk, n_check, skin=skin, ranks=ranks,
+                                          contact=contact)
+        return float(max(np.max(np.abs(x - engine_pos[0])),
+                         np.max(np.abs(y - engine_pos[1])))), info
+
+    info = lp.lammps_info()
+    dev1, run_info = dev()
+    dev2, _ = dev(ranks=2)
+    dev_granular, _ = dev(contact="granular")
+    log(f"dem_speed: LAMMPS {info['version']} trajectory vs engine after {n_check} steps: "
+        f"{dev1:.2e} µm serial, {dev2:.2e} µm on 2 ranks, {dev_granular:.2e} µm with "
+        "pair_style granular")
+    return {
+        "trajectory_max_deviation_um_vs_engine": dev1,
+        "trajectory_max_deviation_um_vs_engine_2_ranks": dev2,
+        "granular_trajectory_max_deviation_um_vs_engine": dev_granular,
+        "min_bond_extension_um_start_end": run_info["min_bond_extension"],
+        "version": info["version"], "pypi_version": _lammps_version(), "float": "float64",
+        "note": "the lmp executable in a subprocess, timed by its own Loop time (start-up "
+                "and input reading excluded). lammps_serial/_mpi2: contacts by pair_style "
+                "hybrid of one gran/hooke per type pair (kn = k_pair Reff, gamman = dashpot "
+                "/ meff, no friction); lammps_granular_*: by pair_style granular hooke + "
+                "damping velocity, no tangential force (the same physics, slower). Both: "
+                "bond_style harmonic (the bonds stay stretched, where it equals the "
+                "engine's tension-only law), fix wall/harmonic, fix viscous, fix nve; "
+                "neighbor skin = the engine's, neigh_modify delay 0 every 1 check yes; "
+                "see benchmarks/_lammps_peer.py"}
+
+
 def run(quick: bool = False) -> dict:
     import jax
 
@@ -530,37 +567,15 @@ def run(quick: bool = False) -> dict:
                              "LAMMPS_VENV; see benchmarks/_lammps_peer.py)")
         log(f"dem_speed: LAMMPS {why}, skipped")
     else:
-        info = lp.lammps_info()
-        lx, ly, linfo = lp.lammps_trajectory(state, pk, n_check, skin=default_skin)
-        dev_l = float(max(np.max(np.abs(lx - engine_pos[0])), np.max(np.abs(ly - engine_pos[1]))))
-        lx2, ly2, _ = lp.lammps_trajectory(state, pk, n_check, skin=default_skin, ranks=2)
-        dev_l2 = float(max(np.max(np.abs(lx2 - engine_pos[0])),
-                           np.max(np.abs(ly2 - engine_pos[1]))))
-        results["lammps"] = {
-            "trajectory_max_deviation_um_vs_engine": dev_l,
-            "trajectory_max_deviation_um_vs_engine_2_ranks": dev_l2,
-            "min_bond_extension_um_start_end": linfo["min_bond_extension"],
-            "version": info["version"], "pypi_version": _lammps_version(), "float": "float64",
-            "note": "the lmp executable in a subprocess, timed by its own Loop time (start-up "
-                    "and input reading excluded). lammps_serial/_mpi2: contacts by pair_style "
-                    "hybrid of one gran/hooke per type pair (kn = k_pair Reff, gamman = dashpot "
-                    "/ meff, no friction); lammps_granular_*: by pair_style granular hooke + "
-                    "damping velocity, no tangential force (the same physics, slower). Both: "
-                    "bond_style harmonic (the bonds stay stretched, where it equals the "
-                    "engine's tension-only law), fix wall/harmonic, fix viscous, fix nve; "
-                    "neighbor skin = the engine's, neigh_modify delay 0 every 1 check yes; "
-                    "see benchmarks/_lammps_peer.py"}
-        log(f"dem_speed: LAMMPS {info['version']} trajectory vs engine after {n_check} steps: "
-            f"{dev_l:.2e} µm serial, {dev_l2:.2e} µm on 2 ranks")
-        gx, gy, _ = lp.lammps_trajectory(state, pk, n_check, skin=default_skin,
-                                         contact="granular")
-        results["lammps"]["granular_trajectory_max_deviation_um_vs_engine"] = float(
-            max(np.max(np.abs(gx - engine_pos[0])), np.max(np.abs(gy - engine_pos[1]))))
-        log(f"dem_speed: LAMMPS pair_style granular trajectory vs engine: "
-            f"{results['lammps']['granular_trajectory_max_deviation_um_vs_engine']:.2e} µm")
-        for suffix, skin, _ in skins:
-            contenders.update(_lammps_contenders(state, pk, n_steps, skin, suffix,
-                                                 granular=not suffix))
+        try:
+            results["lammps"] = _lammps_check(state, pk, n_check, default_skin, engine_pos, log)
+        except (RuntimeError, OSError, subprocess.SubprocessError) as err:
+            results["lammps"] = f"found, but a run failed (skipped): {err}"[:3000]
+            log(f"dem_speed: LAMMPS failed, skipped: {err}")
+        else:
+            for suffix, skin, _ in skins:
+                contenders.update(_lammps_contenders(state, pk, n_steps, skin, suffix,
+                                                     granular=not suffix))
 
     try:
         results["timings"] = _timed_rounds(contenders, n_steps, rounds, log=log)
