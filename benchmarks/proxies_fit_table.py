@@ -53,7 +53,7 @@ def _figure(fit, ref, path):
            label="after: event-time proxy")
     if ref is not None:
         a.errorbar(ref["ratios"], ref["mean"], yerr=ref["std"], fmt=".", color="0.6",
-                   capsize=2, label=f"before: mean ± sd of {ref['n_seeds']} seeds (cell_eps_star)")
+                   capsize=2, label=f"mean ± sd of {ref['n_seeds']} seeds at 0.245 (cell_eps_star)")
     a.set_xlabel("kmp / kmm")
     a.set_ylabel("ε*")
     a.set_ylim(0, 0.85)
@@ -74,6 +74,89 @@ def _figure(fit, ref, path):
     plt.close(fig)
 
 
+def scaling_check(name: str = "proxies_fit_table", seed: int = 0, quick: bool = False) -> dict:
+    """Does ε* depend on kmp/k_cytoplasm only (at fixed kmm)? For each ratio ``r`` of the
+    table, the cell at the top ratio (0.0762) with ``k_cytoplasm = 0.245 r / 0.0762`` (the same
+    kmp/k_cytoplasm as ratio ``r`` at 0.245), exact ε* and proxy on one trajectory each, against
+    the fit's start values at ``r``. Merged into the JSON of ``name`` as ``scaling_check``."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks._common import results_dir, write_json
+    from jaxseep.dem import CellConfig, load_cell
+    from jaxseep.dem import _proxies as P
+
+    path = results_dir(quick) / f"{name}.json"
+    d = json.loads(path.read_text())
+    fit = d["fit"]
+    cell = load_cell(seed, CellConfig.small() if quick else CellConfig())
+    top = max(fit["ratios"])
+    setup = P.proxy_setup(cell, top, **d["protocol"])
+    i = fit["seeds"].index(seed)
+    rows = []
+    t0 = time.perf_counter()
+    for j, r in enumerate(fit["ratios"]):
+        kc = fit["start"] * top / r
+        res = P.run_proxies(setup, {"k_cytoplasm": kc})
+        ex = float(res.eps_exact)
+        rows.append({"kmp_ratio_of_row": r, "run_at_kmp_ratio": top, "k_cytoplasm": kc,
+                     "kmp_over_k_cytoplasm": top * cell.config.kmm / kc,
+                     "eps_exact": 0.0 if bool(res.seeped_before) else
+                     (ex if math.isfinite(ex) else None),
+                     "eps_exact_at_ratio_r_k_0.245": fit["eps_exact_start"][i][j]})
+    d["scaling_check"] = {
+        "what": "eps* at the top ratio with k_cytoplasm scaled so that kmp/k_cytoplasm equals "
+                "that of each row at the start value, against the row's own eps* (seed "
+                f"{seed}, one trajectory each): equal values mean eps* depends on "
+                "kmp/k_cytoplasm only, so changing k_cytoplasm translates the eps*(kmp/kmm) "
+                "curve along log(kmp/kmm) without changing its shape",
+        "rows": rows, "wall_time_s": time.perf_counter() - t0}
+    write_json(name, d, quick=quick)
+    return d["scaling_check"]
+
+
+def _table(fit) -> list:
+    """Per ratio: the paper, the seed-mean exact ε* and proxy before and after, deviations."""
+    def mean(rows, j):
+        vals = [row[j] for row in rows if row[j] is not None]
+        return sum(vals) / len(vals) if vals else None
+
+    table = []
+    for j, (ratio, target) in enumerate(zip(fit["ratios"], fit["targets"])):
+        row = {"kmp_ratio": ratio, "paper": target,
+               "eps_exact_before": mean(fit["eps_exact_start"], j),
+               "eps_proxy_before": mean(fit["eps_proxy_start"], j),
+               "eps_proxy_after": mean(fit["eps_proxy"], j),
+               "eps_exact_after": None if fit["eps_star"] is None else mean(fit["eps_star"], j)}
+        for k in ("before", "after"):
+            v = row[f"eps_exact_{k}"]
+            row[f"deviation_{k}"] = None if v is None else v - target
+        table.append(row)
+    return table
+
+
+def refresh(name: str = "proxies_fit_table", quick: bool = False) -> None:
+    """Apply the convention of :class:`jaxseep.calibrate.TableFit` (a member that seeped
+    during the relaxation has exact ε* 0) to a JSON written before it, rebuild its table and
+    redraw its figure (no simulation)."""
+    from benchmarks._common import results_dir, write_json
+
+    path = results_dir(quick) / f"{name}.json"
+    d = json.loads(path.read_text())
+    fit = d["fit"]
+    first = fit["trace"][0]["runs"]
+    fit["eps_exact_start"] = [[0.0 if u == "seeped_before_compression" else v
+                               for v, u in zip(er, ur)]
+                              for er, ur in zip(fit["eps_exact_start"], first)]
+    if fit["eps_star"] is not None:
+        fit["eps_star"] = [[0.0 if u == "seeped_before_compression" else v
+                            for v, u in zip(er, ur)]
+                           for er, ur in zip(fit["eps_star"], fit["status"])]
+    d["table"] = _table(fit)
+    write_json(name, d, quick=quick)
+    _figure(fit, d["reference_8_seeds_before"], results_dir(quick) / f"{name}.png")
+
+
 def _reference():
     """The 8-seed exact ε* at the start value (results/cell_eps_star.json), for context."""
     from benchmarks._common import RESULTS
@@ -89,7 +172,7 @@ def _reference():
             "seed0": [row["eps_star_all"][0] for row in rows]}
 
 
-def run(quick: bool = False, steps: int = 3, seeds=(0,)) -> dict:
+def run(quick: bool = False, steps: int = 3, seeds=(0,), init=None, name=None) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -106,25 +189,11 @@ def run(quick: bool = False, steps: int = 3, seeds=(0,)) -> dict:
         ratios, targets = list(PAPER_TABLE), list(PAPER_TABLE.values())
     t0 = time.perf_counter()
     res = fit_eps_table("k_cytoplasm", ratios=ratios, targets=targets, seeds=tuple(seeds),
-                        config=config, max_steps=steps, log=log, **kw)
+                        config=config, init=init, max_steps=steps, log=log, **kw)
     fit = res.as_dict()
     ref = None if quick else _reference()
 
-    def mean(rows, j):
-        vals = [row[j] for row in rows if row[j] is not None]
-        return sum(vals) / len(vals) if vals else None
-
-    table = []
-    for j, (ratio, target) in enumerate(zip(ratios, targets)):
-        row = {"kmp_ratio": ratio, "paper": target,
-               "eps_exact_before": mean(fit["eps_exact_start"], j),
-               "eps_proxy_before": mean(fit["eps_proxy_start"], j),
-               "eps_proxy_after": mean(fit["eps_proxy"], j),
-               "eps_exact_after": None if fit["eps_star"] is None else mean(fit["eps_star"], j)}
-        for k in ("before", "after"):
-            v = row[f"eps_exact_{k}"]
-            row[f"deviation_{k}"] = None if v is None else v - target
-        table.append(row)
+    table = _table(fit)
     summary = {
         "param": res.param, "start": res.start, "fitted": res.value,
         "relative_change": res.value / res.start - 1.0,
@@ -146,8 +215,9 @@ def run(quick: bool = False, steps: int = 3, seeds=(0,)) -> dict:
                    "fewer trajectories fit one seed's curve)"),
         "summary": summary, "table": table, "reference_8_seeds_before": ref, "fit": fit,
         "wall_time_s": time.perf_counter() - t0}
-    write_json("proxies_fit_table", out, quick=quick)
-    _figure(fit, ref, results_dir(quick) / "proxies_fit_table.png")
+    name = name or "proxies_fit_table"
+    write_json(name, out, quick=quick)
+    _figure(fit, ref, results_dir(quick) / f"{name}.png")
     log(json.dumps(summary))
     return out
 
@@ -157,5 +227,21 @@ if __name__ == "__main__":
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=1, help="number of seeds (0, 1, ...)")
+    ap.add_argument("--init", type=float, default=None,
+                    help="start value of k_cytoplasm (default: the cell's 0.245)")
+    ap.add_argument("--name", default=None, help="output name (default proxies_fit_table)")
+    ap.add_argument("--scaling", action="store_true",
+                    help="add the kmp/k_cytoplasm scaling check to the JSON of --name")
+    ap.add_argument("--figure", action="store_true",
+                    help="only rebuild the table and redraw the PNG from the JSON of --name")
     a = ap.parse_args()
-    run(quick=a.quick, steps=a.steps, seeds=tuple(range(a.seeds)))
+    if a.scaling:
+        print(json.dumps(scaling_check(a.name or "proxies_fit_table", quick=a.quick), indent=1))
+    elif a.figure:
+        from benchmarks._common import results_dir
+
+        n = a.name or "proxies_fit_table"
+        d = json.loads((results_dir(a.quick) / f"{n}.json").read_text())
+        refresh(n, quick=a.quick)
+    else:
+        run(quick=a.quick, steps=a.steps, seeds=tuple(range(a.seeds)), init=a.init, name=a.name)

@@ -309,11 +309,12 @@ class TableFit:
     event-time proxy at the start (``eps_proxy_start``) and at the fitted value
     (``eps_proxy``), the exact detector's ε* on the proxy's own trajectory at the start
     (``eps_exact_start``) and ε* of a full :func:`jaxseep.dem.compress` at the fitted value
-    (``eps_star``, the verification; None where a run held to ``eps_max`` or where
-    ``verify=False``), with its ``status``; ``rms_*``/``max_dev_*`` [ε]: root mean square over
-    the (seed, ratio) members and largest absolute deviation of the seed mean from the
-    target, of the proxy at the start and at the fitted value and of the exact ε* at both
-    (a run that held counts as ``eps_max``, one that seeped before the compression as 0);
+    (``eps_star``, the verification; ``eps_star`` None where ``verify=False``), with its
+    ``status``; a member that seeped during the relaxation has ε = 0 in all of these, one that
+    held to ``eps_max`` None (proxies: ``eps_max``); ``rms_*``/``max_dev_*`` [ε]: root mean
+    square over the (seed, ratio) members and largest absolute deviation of the seed mean from
+    the target, of the proxy at the start and at the fitted value and of the exact ε* at both
+    (a run that held counts as ``eps_max``);
     ``history``: the loss (mean of ``(eps_proxy - target)^2`` over the members) of each
     optimiser step; ``trace``: every evaluation (value, loss, proxies, slopes); ``steps``,
     ``evaluations``, ``converged``, ``wall_time_s`` (``verify_time_s`` of it for the exact
@@ -521,15 +522,15 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
 
     eps_start = col(first["eps_proxy"])
     eps_best = col(best["eps_proxy"])
-    ex_start = first["eps_exact_same_run"]
     rms_ps, max_ps = _table_stats(eps_start, targets, eps_max)
     rms_p, max_p = _table_stats(eps_best, targets, eps_max)
 
-    def exact_or(ex, runs):
+    def exact_or(ex, runs):  # seeped during the relaxation: ε = 0
         return [[0.0 if u == "seeped_before_compression" else v for v, u in zip(er, ur)]
                 for er, ur in zip(ex, runs)]
 
-    rms_xs, max_xs = _table_stats(exact_or(ex_start, first["runs"]), targets, eps_max)
+    ex_start = exact_or(first["eps_exact_same_run"], first["runs"])
+    rms_xs, max_xs = _table_stats(ex_start, targets, eps_max)
     eps_star = status = None
     rms_x = max_x = None
     tv = time.perf_counter()
@@ -548,7 +549,8 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
             status.append(srow)
         say(f"fit_eps_table: exact ε* at {param} = {value:.6g}: "
             f"{[[None if v is None else round(v, 3) for v in row] for row in eps_star]}")
-        rms_x, max_x = _table_stats(exact_or(eps_star, status), targets, eps_max)
+        eps_star = exact_or(eps_star, status)
+        rms_x, max_x = _table_stats(eps_star, targets, eps_max)
     verify_time = time.perf_counter() - tv
     return TableFit(param=param, start=start, value=value, ratios=ratios, targets=targets,
                     seeds=[int(s) for s in seeds], eps_max=float(eps_max),

@@ -53,6 +53,7 @@ def test_exact_eps_star_is_compress_at_the_fitted_value(table_fit):
     assert -1e-9 <= r.eps_star[0][1] - r.eps_proxy[0][1] <= 2 * setup.eps_per_interval
 
 
+@pytest.mark.slow  # one more compile (the plain windowed run)
 def test_window_derivative_in_k_cytoplasm_matches_finite_differences():
     cell = load_cell(0, CellConfig.small())
     setup = P.proxy_setup(cell, 0.0762, **KW)
