@@ -135,6 +135,39 @@ def _table(fit) -> list:
     return table
 
 
+def _conclusion(d) -> dict:
+    """How close the fit gets, and why not closer, from the numbers of ``d`` (the JSON)."""
+    s, fit = d["summary"], d["fit"]
+    tr = fit["trace"]
+    pairs = [(abs(math.log(a["value"] / b["value"])), a, b) for i, a in enumerate(tr)
+             for b in tr[i + 1:] if a["value"] != b["value"]]
+    out = {"rms_exact": f"{s['rms_exact_before']:.3f} -> {s['rms_exact_after']:.3f}",
+           "max_dev_exact": f"{s['max_dev_exact_before']:.3f} -> {s['max_dev_exact_after']:.3f}"}
+    if pairs:
+        dz, a, b = min(pairs, key=lambda p: p[0])
+        jump = max(abs(x - y) for ra, rb in zip(a["eps_proxy"], b["eps_proxy"])
+                   for x, y in zip(ra, rb))
+        out["noise"] = (f"two evaluations {100 * (math.exp(dz) - 1):.1f}% apart in "
+                        f"{s['param']} ({a['value']:.4g}, {b['value']:.4g}) differ by up to "
+                        f"{jump:.3f} in the proxy of one member: on one trajectory ε* is rough "
+                        "at that scale (the seed spread of cell_eps_star is of the same size), "
+                        "so the best evaluation, not the last, is the result")
+    sc = d.get("scaling_check")
+    if sc:
+        dev = [abs(r["eps_exact"] - r["eps_exact_at_ratio_r_k_0.245"]) for r in sc["rows"]
+               if r["eps_exact"] is not None and r["eps_exact_at_ratio_r_k_0.245"] is not None]
+        out["structure"] = (
+            "eps* depends on kmp/k_cytoplasm nearly only (scaling_check: the same "
+            f"kmp/k_cytoplasm at another kmp/kmm gives eps* within {max(dev[1:]):.3f} from "
+            f"0.0593 up, {dev[0]:.3f} at 0.0445 where eps* is steepest and the seed spread "
+            "largest): changing k_cytoplasm translates the eps*(kmp/kmm) curve along "
+            "log(kmp/kmm) and keeps its shape, a steep rise between 0.0445 and 0.0593 then a "
+            "plateau near 0.6, while the paper's rises gradually from 0.22 to 0.63. No value "
+            "of this one stiffness makes the shapes agree: the fit trades the low end against "
+            "the middle, and the cell's own 0.245 is already near that compromise")
+    return out
+
+
 def refresh(name: str = "proxies_fit_table", quick: bool = False) -> None:
     """Apply the convention of :class:`jaxseep.calibrate.TableFit` (a member that seeped
     during the relaxation has exact ε* 0) to a JSON written before it, rebuild its table and
@@ -153,6 +186,7 @@ def refresh(name: str = "proxies_fit_table", quick: bool = False) -> None:
                             for v, u in zip(er, ur)]
                            for er, ur in zip(fit["eps_star"], fit["status"])]
     d["table"] = _table(fit)
+    d["conclusion"] = _conclusion(d)
     write_json(name, d, quick=quick)
     _figure(fit, d["reference_8_seeds_before"], results_dir(quick) / f"{name}.png")
 
@@ -215,6 +249,7 @@ def run(quick: bool = False, steps: int = 3, seeds=(0,), init=None, name=None) -
                    "fewer trajectories fit one seed's curve)"),
         "summary": summary, "table": table, "reference_8_seeds_before": ref, "fit": fit,
         "wall_time_s": time.perf_counter() - t0}
+    out["conclusion"] = _conclusion(out)
     name = name or "proxies_fit_table"
     write_json(name, out, quick=quick)
     _figure(fit, ref, results_dir(quick) / f"{name}.png")
