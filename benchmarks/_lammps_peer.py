@@ -28,8 +28,10 @@ dump of the final positions. The physics, term by term against
     ``damping velocity`` (``F = -damp v_n``), ``tangential linear_nohistory 0 0``;
 * ring bonds: ``bond_style harmonic`` with ``K = kmm (r_i + r_j)/2 / 4`` and ``r0`` the engine's
   rest length (LAMMPS ``E = K (r - r0)^2``, so ``F = kmm Rm (r - r0)/2``: the engine's tensile
-  law while the bond is stretched; the engine's law is tension only, so the peer checks that
-  every bond stays stretched, see ``min_bond_extension`` in the result); bonded pairs keep
+  law while the bond is stretched; the engine's law is tension only, so the peer reports the
+  smallest bond extension at the start and at the end, ``min_bond_extension``, which should
+  stay positive, and the trajectory check against the engine covers the steps between); bonded
+  pairs keep
   their contact (``special_bonds lj/coul 1 1 1``), as in the engine;
 * drag: ``fix viscous``; wall and plate: ``fix wall/harmonic`` per type with ``eps = k_wall r/2``
   and cutoff ``r`` (``F = k_wall r overlap``), the plate at ``plate_y0 - plate_speed t``;
