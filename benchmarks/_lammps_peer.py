@@ -31,8 +31,7 @@ dump of the final positions. The physics, term by term against
   law while the bond is stretched; the engine's law is tension only, so the peer reports the
   smallest bond extension at the start and at the end, ``min_bond_extension``, which should
   stay positive, and the trajectory check against the engine covers the steps between); bonded
-  pairs keep
-  their contact (``special_bonds lj/coul 1 1 1``), as in the engine;
+  pairs keep their contact (``special_bonds lj/coul 1 1 1``), as in the engine;
 * drag: ``fix viscous``; wall and plate: ``fix wall/harmonic`` per type with ``eps = k_wall r/2``
   and cutoff ``r`` (``F = k_wall r overlap``), the plate at ``plate_y0 - plate_speed t``;
 * masses ``density pi r^2`` (``set type .. mass``), ``fix nve`` (velocity Verlet: the
