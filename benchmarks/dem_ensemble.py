@@ -15,24 +15,32 @@ excluded: one warm-up call each, then ``rounds`` rounds with the modes interleav
 median; the relaxation window below: ``rounds - 1`` rounds, at least 2):
 
 - ``sequential``: the single-member compiled chunk, called for each member in turn.
-- ``batched``: one compiled call over the ensemble (``compress_ensemble(batched=True)``'s chunk:
-  :func:`jaxseep.dem.step_batched`, one un-batched neighbour-rebuild ``cond`` taken when *any*
-  member's table is stale, and then rebuilding *every* member's table).
-- ``vmap_of_single`` (``B <= vmap_max_b``, 2 by default): ``jit(vmap(single-member chunk))``, what
+- ``batched``: one compiled call over the ensemble, ``compress_ensemble(batched=True)``'s chunk:
+  the members advance together; when any member's table is stale, a ``lax.map`` over the
+  members rebuilds the stale ones only (``jaxseep.dem._cell._step_each``).
+- ``batched_shared_rebuild``: the same with :func:`jaxseep.dem.step_batched` (the batched chunk
+  before this suite): one un-batched rebuild ``cond`` taken when *any* member's table is stale,
+  which then rebuilds *every* member's table, vmapped.
+- ``vmap_of_single`` (``B <= vmap_max_b``, 1 by default): ``jit(vmap(single-member chunk))``, what
   ``compress_ensemble(batched=True)`` ran before this suite: under ``vmap`` the rebuild ``cond``
   becomes a select that builds every member's table at every step.
 - ``sharded_2_cpu_devices`` (full runs): ``batched`` with the batch axis split over 2 forced
   host devices (``XLA_FLAGS=--xla_force_host_platform_device_count=2``, a subprocess, which
   also times ``batched`` on one device for a same-process baseline).
 
-Neighbour-list rebuilds are counted from ``NeighborList.builds``: ``sequential`` builds each
-member's table when that member needs it (sum over members); ``batched`` builds all ``B`` tables
-at each step where any member needs one (``B x`` the union count); ``vmap_of_single`` builds all
-``B`` tables at every step. One table build and one engine step are timed on their own, for the
-share of the batched time the extra builds explain.
+Neighbour-list rebuilds are counted from ``NeighborList.builds``: ``sequential`` and
+``batched`` build each member's table when that member needs it (sum over members);
+``batched_shared_rebuild`` builds all ``B`` tables at each step where any member needs one
+(``B x`` the union count); ``vmap_of_single`` builds all
+``B`` tables at every step. Two windows per ``B``: ``compression`` (above; few rebuilds, the
+cells being relaxed) and ``relaxation`` (the first ``n_steps`` after a cell is set to its kmp,
+plate at rest: many rebuilds). The cost of one rebuild is fitted from the sequential runs
+(per-member chunk time against its own rebuild count) and, for the batched call, from the two
+windows at the same ``B``; with them, the share of each mode's time spent rebuilding.
 
 Writes ``results/dem_ensemble.json`` and ``results/dem_ensemble.png`` (``--quick``: B in (1, 4),
-100 steps, 2 rounds, no ``vmap_of_single``/sharded; ``results/quick/``).
+50 steps after a 25-step relaxation, 2 rounds, no ``vmap_of_single``/sharded, in
+``results/quick/``). Full run: about 8 minutes here.
 """
 
 from __future__ import annotations
@@ -56,27 +64,31 @@ CHECK_EVERY = 25
 PLATE_SPEED = 0.025
 
 EXPLANATION = (
-    "Why batching does not help on this machine (2 CPU cores, shared with other jobs; see "
-    "load_average). Measured: (1) the shared neighbour-list rebuild is real but small: in a "
-    "batched call all B tables are rebuilt whenever any member needs one (rebuilds."
-    "batched_tables_built against rebuilds.sequential_total), yet one table build costs about "
-    "3 engine steps (unit_costs) and rebuilds are rare once a cell is relaxed, so the extra "
-    "builds explain only a few per cent of the batched time "
-    "(extra_rebuild_share_of_batched_time); (2) the batched program is slower per cell-step "
-    "even with no rebuild at all (B = 1, where it does the same arithmetic as the single "
-    "chunk) and gets slower per cell-step as B grows. Not measured, a likely cause: XLA on CPU "
-    "runs the batched program's gathers and element-wise work over (B, N) arrays one op at a "
-    "time, so B cells cost about B single cells of arithmetic (the single cell already keeps "
-    "the 2 cores busy; there is no idle width for a batch to fill) while the working set grows "
-    "B-fold and falls out of the per-core cache (2 MiB L2 here; one member's state, neighbour "
-    "table and per-slot temporaries are of order 1 MB). Sharding the batch over 2 forced host "
-    "devices gave no reliable gain here (both cores were already busy with other jobs). The "
-    "previous batched path, jit(vmap(single-member chunk)), was about 20x slower than "
-    "sequential: under vmap the rebuild cond becomes a select that builds every table at "
-    "every step. On a GPU a single 1055-particle cell leaves most of the device idle and one "
-    "batched call can fill it, so batched throughput should grow with B there until the "
-    "device saturates: that is the expectation behind the batched path, NOT a measurement "
-    "(no GPU was available to this run).")
+    "Why batching does not help on this machine (2 CPU cores, shared with other jobs: see "
+    "load_average; one run, noisy). Measured, two causes: (1) the batched program is slower "
+    "per cell-step even without rebuilds (batched_seconds_without_rebuilds_estimate against "
+    "sequential seconds_min; compression window, where rebuilds are rare), already at B = 1 "
+    "where it does the same arithmetic, and more so as B grows; (2) neighbour-list rebuilds. "
+    "With step_batched (batched_shared_rebuild, the batched path before this suite's fix) a "
+    "batched call rebuilds all B tables whenever any member needs one "
+    "(rebuilds.batched_shared_rebuild_tables_built against rebuilds.sequential_total), and "
+    "each table built inside the batched call costs more than one built in the single-member "
+    "chunk (*_seconds_per_table_build against unit_costs.rebuild_in_scan_s). Rebuilds are rare "
+    "once a cell is relaxed, frequent just after its kmp is set (relaxation window), so the "
+    "shared rebuild costs most there. The fix (batched: stale tables rebuilt member by member "
+    "with a lax.map of real conds) builds exactly the sequential run's tables (same results, "
+    "bit for bit here) and recovers part of the gap; cause (1) remains. Not measured, a likely "
+    "reason for (1): XLA on CPU runs the batched gathers and element-wise work over (B, N) "
+    "arrays op by op, so B cells cost at least B single cells of arithmetic (one cell already "
+    "keeps the cores busy: there is no idle width for a batch to fill) while the working set "
+    "grows B-fold past the per-core cache (2 MiB L2 here). Sharding the batch over 2 forced "
+    "host devices gave no reliable gain under this load. The batched path before that, "
+    "jit(vmap(single-member chunk)), was more than 10x slower than sequential (14-21x in the "
+    "runs made for this suite): under vmap the rebuild cond becomes a select that builds every "
+    "table at every step. On a GPU a single 1055-particle cell leaves most of the device idle "
+    "and one batched call can fill it, so batched throughput should grow with B there until "
+    "the device saturates: the expectation behind the batched path, NOT a measurement (no GPU "
+    "was available to this run).")
 
 
 def members(n: int):
@@ -209,6 +221,7 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
     single = setup["single"]
     n_int = n_steps // CHECK_EVERY
     batched = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, True)
+    shared = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, "shared_rebuild")
     stacked = _stack(starts)
     bargs = _batched_args(stacked, b)
     z, f0, lim = jnp.zeros((), jnp.int32), jnp.zeros((), bool), jnp.asarray(2 ** 30, jnp.int32)
@@ -231,7 +244,11 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
         last["batched"] = batched(*bargs)
         return last["batched"]
 
-    fns = {"sequential": seq, "batched": bat}
+    def bat_shared():
+        last["batched_shared_rebuild"] = shared(*bargs)
+        return last["batched_shared_rebuild"]
+
+    fns = {"sequential": seq, "batched": bat, "batched_shared_rebuild": bat_shared}
     if vmap_fn is not None:
         def old():
             last["vmap_of_single"] = vmap_fn(*bargs)
@@ -245,26 +262,31 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
     for key in fns:
         row[key] = _stats(t[key]["samples"], cell_steps)
     own = np.array([int(_builds(o[1], s[2])) for o, s in zip(last["sequential"], starts)])
-    union = _builds(last["batched"][1], stacked[2])
+    each = _builds(last["batched"][1], stacked[2])
+    union = _builds(last["batched_shared_rebuild"][1], stacked[2])
     reb = {"sequential_per_member": own.tolist(), "sequential_total": int(own.sum()),
-           "batched_per_member": union.tolist(),
-           "batched_rebuild_steps": int(union.max()),
-           "batched_tables_built": int(union.max()) * b}
+           "batched_per_member": each.tolist(), "batched_tables_built": int(each.sum()),
+           "batched_shared_rebuild_per_member": union.tolist(),
+           "batched_shared_rebuild_rebuild_steps": int(union.max()),
+           "batched_shared_rebuild_tables_built": int(union.max()) * b}
     if vmap_fn is not None:
         reb["vmap_of_single_tables_built"] = b * n_steps  # the select builds at every step
         reb["vmap_of_single_counted_per_member"] = _builds(last["vmap_of_single"][1],
                                                            stacked[2]).tolist()
     row["rebuilds"] = reb
     row["sequential_member_seconds_min"] = np.min(np.array(member_times[1:]), axis=0).tolist()
-    flags = [int(o[3]) for o in last["sequential"]] + np.asarray(last["batched"][3]).tolist()
+    flags = [int(o[3]) for o in last["sequential"]] + np.asarray(last["batched"][3]).tolist() \
+        + np.asarray(last["batched_shared_rebuild"][3]).tolist()
     row["flags_all_zero"] = not any(flags)
     f_seq = np.stack([np.asarray(o[5][1]) for o in last["sequential"]])
-    f_bat = np.asarray(last["batched"][5][1])
-    row["plate_force_max_rel_diff_batched_vs_sequential"] = float(
-        np.max(np.abs(f_bat - f_seq)) / max(np.max(np.abs(f_seq)), 1e-300))
+    scale = max(np.max(np.abs(f_seq)), 1e-300)
+    for key in ("batched", "batched_shared_rebuild"):
+        row[f"plate_force_max_rel_diff_{key}_vs_sequential"] = float(
+            np.max(np.abs(np.asarray(last[key][5][1]) - f_seq)) / scale)
     row["seeped_in_window"] = int(np.asarray(last["batched"][5][2]).any(axis=1).sum())
-    row["speedup_batched_over_sequential"] = (row["batched"]["cell_steps_per_s_best"]
-                                              / row["sequential"]["cell_steps_per_s_best"])
+    for key in ("batched", "batched_shared_rebuild"):
+        row[f"speedup_{key}_over_sequential"] = (row[key]["cell_steps_per_s_best"]
+                                                 / row["sequential"]["cell_steps_per_s_best"])
     return row
 
 
@@ -293,6 +315,33 @@ def _rebuild_cost(phases, n_steps):
                                 "rebuilds (both windows): slope = one rebuild inside the "
                                 "compiled scan (cond, build, carry), intercept / n_steps = one "
                                 "step without rebuild"}
+
+
+def _batched_rebuild_costs(phases, units):
+    """Per batch size and batched mode, the cost of one table build inside the batched call,
+    from the two windows at the same B (same compiled call, different numbers of tables built):
+    ``(T_relaxation - T_compression) / (tables_relaxation - tables_compression)``; then, per
+    row, the share of each mode's time spent rebuilding (the sequential cost per table from
+    :func:`_rebuild_cost`) and the batched time less its rebuilds."""
+    comp = {r["B"]: r for r in phases["compression"]}
+    for rr in phases["relaxation"]:
+        rc = comp.get(rr["B"])
+        if rc is None:
+            continue
+        for key in ("batched", "batched_shared_rebuild"):
+            tables = f"{key}_tables_built"
+            dn = rr["rebuilds"][tables] - rc["rebuilds"][tables]
+            dt = rr[key]["seconds_min"] - rc[key]["seconds_min"]
+            c = dt / dn if dn > 0 else float("nan")
+            for row in (rc, rr):
+                n = row["rebuilds"][tables]
+                row[f"{key}_seconds_per_table_build"] = c
+                row[f"{key}_seconds_without_rebuilds_estimate"] = row[key]["seconds_min"] - n * c
+                row[f"rebuild_share_of_{key}_time"] = n * c / row[key]["seconds_min"]
+        for row in (rc, rr):
+            row["rebuild_share_of_sequential_time"] = (
+                row["rebuilds"]["sequential_total"] * units["rebuild_in_scan_s"]
+                / row["sequential"]["seconds_min"])
 
 
 def _vmap_of_single(setup, n_steps):
@@ -379,7 +428,12 @@ def plot(data, path):
             ax.plot(*zip(*pts), color=color, marker=marker, label=label, **kw)
 
     line(rows, "sequential", "C0", "o", "sequential: single-member chunk, one cell after another")
-    line(rows, "batched", "C1", "s", "batched: one compiled call over B cells (step_batched)")
+    line(rows, "batched", "C1", "s", "batched: one compiled call over B cells, stale tables "
+         "rebuilt member by member")
+    line(rows, "batched_shared_rebuild", "C4", "^", "batched, all B tables rebuilt when any is "
+         "stale (step_batched; before)")
+    line(rows_r, "batched_shared_rebuild", "C4", "^", "same, relaxation window", ls="--",
+         mfc="none", alpha=0.7)
     line(rows_r, "sequential", "C0", "o", "sequential, relaxation window", ls="--",
          mfc="none", alpha=0.7)
     line(rows_r, "batched", "C1", "s", "batched, relaxation window", ls="--", mfc="none",
@@ -416,10 +470,13 @@ def plot(data, path):
     per = 1000.0 / n
     xi = np.arange(len(B))
     w = 0.2
-    bars = [(rows, "sequential_total", "C0", None, "sequential, compression window"),
-            (rows, "batched_tables_built", "C1", None, "batched, compression window"),
-            (rows_r, "sequential_total", "C0", "//", "sequential, relaxation window"),
-            (rows_r, "batched_tables_built", "C1", "//", "batched, relaxation window")]
+    bars = [(rows, "sequential_total", "C0", None,
+             "sequential (= batched, member by member), compression window"),
+            (rows, "batched_shared_rebuild_tables_built", "C4", None,
+             "batched, shared rebuild, compression window"),
+            (rows_r, "sequential_total", "C0", "//", "sequential (= batched), relaxation window"),
+            (rows_r, "batched_shared_rebuild_tables_built", "C4", "//",
+             "batched, shared rebuild, relaxation window")]
     for k, (rs, key, color, hatch, label) in enumerate(bars):
         if len(rs) != len(B):
             continue
@@ -429,8 +486,9 @@ def plot(data, path):
     ax2.set_xticks(xi, [str(b) for b in B])
     ax2.set_xlabel("batch size B (cells)")
     ax2.set_ylabel(f"neighbour-table builds per member per 1000 steps")
-    ax2.set_title("Neighbour-table builds: batched rebuilds all B tables when any member\n"
-                  "needs one (jit(vmap(single chunk)) builds at every step: 1000)", fontsize=9)
+    ax2.set_title("Neighbour-table builds: a shared rebuild builds all B tables when any\n"
+                  "member needs one (jit(vmap(single chunk)) builds at every step: 1000)",
+                  fontsize=9)
     ax2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2,
                frameon=False)
     ax2.grid(True, axis="y", alpha=0.3)
@@ -454,7 +512,7 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
     n_steps = n_steps or (50 if quick else 500)
     rounds = rounds or (2 if quick else 3)
     relax_time = relax_time if relax_time is not None else (0.25 if quick else 30.0)
-    vmap_max_b = vmap_max_b if vmap_max_b is not None else (0 if quick else 2)
+    vmap_max_b = vmap_max_b if vmap_max_b is not None else (0 if quick else 1)
     sharded = (not quick) if sharded is None else sharded
     if n_steps % CHECK_EVERY:
         raise ValueError(f"n_steps: a multiple of {CHECK_EVERY}")
@@ -476,24 +534,24 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
             rows.append(row)
             msg = (f"dem_ensemble: {phase}, B={b}: sequential "
                    f"{row['sequential']['cell_steps_per_s_best']:,.0f}, batched "
-                   f"{row['batched']['cell_steps_per_s_best']:,.0f}")
+                   f"{row['batched']['cell_steps_per_s_best']:,.0f}, batched (shared rebuild) "
+                   f"{row['batched_shared_rebuild']['cell_steps_per_s_best']:,.0f}")
             if "vmap_of_single" in row:
                 msg += f", vmap(single) {row['vmap_of_single']['cell_steps_per_s_best']:,.0f}"
             log(msg + f" cell-steps/s; tables built: sequential {reb['sequential_total']}, "
-                f"batched {reb['batched_tables_built']} ({reb['batched_rebuild_steps']} rebuild "
-                "steps)")
+                f"batched {reb['batched_tables_built']}, shared rebuild "
+                f"{reb['batched_shared_rebuild_tables_built']} "
+                f"({reb['batched_shared_rebuild_rebuild_steps']} rebuild steps)")
     rows = phases["compression"]
     units.update(_rebuild_cost(phases, n_steps))
+    _batched_rebuild_costs(phases, units)
     for row in rows + phases["relaxation"]:
-        reb = row["rebuilds"]
-        extra = (reb["batched_tables_built"] - reb["sequential_total"])
-        row["extra_tables_built_by_batching"] = extra
-        row["extra_rebuild_seconds_estimate"] = extra * units["rebuild_in_scan_s"]
-        row["extra_rebuild_share_of_batched_time"] = (row["extra_rebuild_seconds_estimate"]
-                                                      / row["batched"]["seconds_min"])
-        log(f"dem_ensemble: {row['phase']}, B={row['B']}: the {extra} extra table builds of the "
-            f"batched call explain about {100 * row['extra_rebuild_share_of_batched_time']:.0f}"
-            " % of its time")
+        if "rebuild_share_of_batched_time" not in row:
+            continue
+        log(f"dem_ensemble: {row['phase']}, B={row['B']}: share of the time in rebuilds: "
+            f"sequential {100 * row['rebuild_share_of_sequential_time']:.0f} %, batched "
+            f"{100 * row['rebuild_share_of_batched_time']:.0f} %, shared rebuild "
+            f"{100 * row['rebuild_share_of_batched_shared_rebuild_time']:.0f} %")
     out = {
         "cell": "CellConfig() (default: paper's cell)", "n_particles": setup["starts"][0][1].n,
         "n_steps": n_steps, "check_every": CHECK_EVERY, "plate_speed_um_per_s": PLATE_SPEED,
@@ -502,7 +560,7 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
         "unit_costs": units, "rows": rows, "rows_relaxation": phases["relaxation"],
     }
     if sharded:
-        sh_sizes = [b for b in sizes if b in (2, 8, 32)] or [b for b in sizes if b % 2 == 0]
+        sh_sizes = [b for b in sizes if b in (8, 32)] or [b for b in sizes if b % 2 == 0]
         sh = _sharded(sh_sizes, n_steps, rounds, relax_time, starts_file)
         out["sharded_2_cpu_devices"] = sh
         for r in sh.get("rows", []):

@@ -66,10 +66,14 @@ def test_dem_ensemble_suite_tiny(tmp_path):
     assert (tmp_path / "dem_ensemble.png").stat().st_size > 10_000
     row = data["rows"][0]
     assert row["B"] == 2 and row["cell_steps"] == 50 and row["flags_all_zero"]
-    for mode in ("sequential", "batched"):
+    for mode in ("sequential", "batched", "batched_shared_rebuild"):
         assert row[mode]["cell_steps_per_s_best"] > 0
-    reb = row["rebuilds"]  # batched: every member rebuilds at each rebuild step
-    assert reb["batched_tables_built"] == 2 * reb["batched_rebuild_steps"]
-    assert reb["batched_rebuild_steps"] >= max(reb["sequential_per_member"])
+    reb = row["rebuilds"]  # batched: each member rebuilds when it alone would
+    assert reb["batched_per_member"] == reb["sequential_per_member"]
+    # shared rebuild: every member rebuilds at each rebuild step
+    assert reb["batched_shared_rebuild_tables_built"] == 2 * reb[
+        "batched_shared_rebuild_rebuild_steps"]
+    assert reb["batched_shared_rebuild_rebuild_steps"] >= max(reb["sequential_per_member"])
     assert row["plate_force_max_rel_diff_batched_vs_sequential"] < 1e-9
+    assert row["plate_force_max_rel_diff_batched_shared_rebuild_vs_sequential"] < 1e-9
     assert "not measured" in data["gpu"] and res["machine"]["cores"] >= 1

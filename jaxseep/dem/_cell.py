@@ -650,19 +650,46 @@ def _tree_where(c, a, b):
     return jax.tree.map(pick, a, b)
 
 
+def _step_each(scene, params, state, nbrs):
+    """:func:`~jaxseep.dem.step_batched` with the neighbour lists updated member by member:
+    when any member's table is stale, a ``lax.map`` over the members rebuilds the stale ones
+    only (a real ``cond`` per member, not vmapped), so each member rebuilds exactly when it
+    would alone (the same tables as the single-member run) and each table costs one
+    single-member build, where ``step_batched`` rebuilds every member's table, vmapped, when
+    any needs one (measured: ``benchmarks/dem_ensemble.py``)."""
+    from jaxseep.dem import _integrate as _I
+    from jaxseep.dem import _neighbors as _N
+
+    spec = scene.neighbors
+    moved, vel = jax.vmap(lambda p, s: _I._advance(scene, p, s))(params, state)
+    if spec is not None:
+        stale = jax.vmap(lambda nb, s: _N.is_stale(spec, nb, s))(nbrs, moved)
+
+        def one(args):
+            nb, s, st = args
+            return jax.lax.cond(st, lambda: _N.rebuild(spec, nb, s), lambda: nb)
+
+        nbrs = jax.lax.cond(jnp.any(stale), lambda: jax.lax.map(one, (nbrs, moved, stale)),
+                            lambda: nbrs)
+    new, flags = jax.vmap(lambda p, s, m, v, nb: _I._complete(scene, p, s, m, v, nb))(
+        params, state, moved, vel, nbrs)
+    return new, nbrs, flags
+
+
 def _compress_chunk(scene, n_membrane, n_intervals, check_every, params, state, nbrs, done,
                     interval0, limit, batched=False):
     """``n_intervals`` intervals of ``check_every`` steps; after each, the exact seepage test
     and the plate force are recorded. A member stops (its state frozen) at the first seepage
     or when its interval count reaches ``limit``.
 
-    ``batched``: every leaf has a leading ensemble axis; the members advance with
-    :func:`~jaxseep.dem.step_batched` (one un-batched neighbour-rebuild ``cond`` for the whole
-    ensemble, taken when any member's table is stale). A ``vmap`` of the single-member chunk
-    instead turns the rebuild ``cond`` into a select that builds every member's table at every
-    step (measured: ``benchmarks/dem_ensemble.py``)."""
+    ``batched``: every leaf has a leading ensemble axis; the members advance together, their
+    neighbour lists rebuilt member by member, only the stale ones (:func:`_step_each`);
+    ``batched="shared_rebuild"``: with :func:`~jaxseep.dem.step_batched` instead (every
+    member's table rebuilt when any member's is stale). A ``vmap`` of the single-member chunk
+    turns the rebuild ``cond`` into a select that builds every member's table at every step
+    (measured: ``benchmarks/dem_ensemble.py``)."""
     if batched:
-        advance = step_batched
+        advance = step_batched if batched == "shared_rebuild" else _step_each
         test_fn = jax.vmap(lambda s: seepage_test(s, n_membrane))
         force_fn = jax.vmap(lambda p, s: -jnp.sum(plate_force(scene, p, s)))
         zero_flags = jnp.zeros(jnp.shape(done), jnp.int32)
@@ -706,8 +733,8 @@ _CHUNKS = {}
 
 
 def _chunk_fn(scene, n_membrane, n_intervals, check_every, batched):
-    """The compiled chunk (cached); ``batched``: over a leading ensemble axis, with one
-    neighbour-rebuild ``cond`` for all members (see :func:`_compress_chunk`)."""
+    """The compiled chunk (cached); ``batched``: over a leading ensemble axis (see
+    :func:`_compress_chunk`)."""
     key = (scene, n_membrane, n_intervals, check_every, batched)
     fn = _CHUNKS.get(key)
     if fn is None:
@@ -1030,14 +1057,14 @@ def compress_ensemble(cells: Sequence["Cell"], kmp_ratio: Optional[float] = None
                       batched: bool = False, progress=None, **kw) -> list:
     """Compress several cells (e.g. seeds) at one ratio; returns a list of
     :class:`Compression`. ``batched=True`` runs the relaxation and the compression as one
-    batched program (same config; the same dynamics up to rounding), advancing the members with
-    :func:`~jaxseep.dem.step_batched`: one neighbour-list rebuild ``cond`` for the ensemble,
-    which rebuilds every member's table when any member needs it. By default the cells run one
-    after another, which is faster on CPU (measured on 2 cores, ``benchmarks/dem_ensemble.py``:
-    the batched call is 0.3-0.9x as fast as the sequential cells, slower the larger the batch;
-    before the batched chunk used ``step_batched``, a ``vmap`` of the single-cell chunk turned
-    the rebuild ``cond`` into a select that rebuilt every table at every step, about 20x
-    slower)."""
+    batched program (same config; the same dynamics up to rounding), the members advancing
+    together and each member's neighbour list rebuilt when that member needs it
+    (:func:`_step_each`). By default the cells run one after another, which is faster on CPU
+    (measured on 2 cores, ``benchmarks/dem_ensemble.py``: the batched call runs fewer
+    cell-steps per second than the cells one after another, the fewer the larger the batch;
+    ``step_batched``, which rebuilds every member's table when any needs one, is slower still
+    where rebuilds are frequent, and a ``vmap`` of the single-cell chunk, which rebuilds every
+    table at every step, more than 10x slower)."""
     if not batched:
         out = []
         for i, cell in enumerate(cells):
