@@ -165,6 +165,13 @@ def _conclusion(d) -> dict:
             "plateau near 0.6, while the paper's rises gradually from 0.22 to 0.63. No value "
             "of this one stiffness makes the shapes agree: the fit trades the low end against "
             "the middle, and the cell's own 0.245 is already near that compromise")
+    oc = d.get("others_check")
+    if oc:
+        base = oc["rows"][0]["eps_exact"]
+        moved = max(abs(r["eps_exact"] - base) for r in oc["rows"][1:] if r["eps_exact"] is not None)
+        out["other_stiffnesses"] = (
+            f"halving or doubling k_wall or k_membrane moves eps* at the top ratio by at most "
+            f"{moved:.3f} (others_check): the plateau near 0.6 is not set by these either")
     return out
 
 
@@ -189,6 +196,40 @@ def refresh(name: str = "proxies_fit_table", quick: bool = False) -> None:
     d["conclusion"] = _conclusion(d)
     write_json(name, d, quick=quick)
     _figure(fit, d["reference_8_seeds_before"], results_dir(quick) / f"{name}.png")
+
+
+def others_check(name: str = "proxies_fit_table", seed: int = 0, ratio: float = 0.0762,
+                 factors=(0.5, 2.0)) -> dict:
+    """Do the other unstated stiffnesses (``k_wall``: the plate and the bottom wall;
+    ``k_membrane``: membrane-membrane contacts off the ring) move the plateau of ε*? One
+    trajectory each at ``ratio`` with each stiffness scaled by ``factors``; merged into the JSON
+    of ``name`` as ``others_check``."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks._common import results_dir, write_json
+    from jaxseep.dem import load_cell
+    from jaxseep.dem import _proxies as P
+
+    path = results_dir() / f"{name}.json"
+    d = json.loads(path.read_text())
+    setup = P.proxy_setup(load_cell(seed), ratio, **d["protocol"])
+    base = P.run_proxies(setup)
+    rows = [{"param": None, "value": None, "eps_exact": float(base.eps_exact)}]
+    t0 = time.perf_counter()
+    for pname in ("k_wall", "k_membrane"):
+        v0 = P._theta_values(setup, (pname,))[0]
+        for f in factors:
+            res = P.run_proxies(setup, {pname: v0 * f})
+            ex = float(res.eps_exact)
+            rows.append({"param": pname, "value": v0 * f, "factor": f,
+                         "eps_exact": 0.0 if bool(res.seeped_before) else
+                         (ex if math.isfinite(ex) else None)})
+    d["others_check"] = {"what": f"exact eps* at kmp/kmm = {ratio} (seed {seed}, one trajectory "
+                                 "each) with k_wall or k_membrane scaled (first row: the cell's "
+                                 "values)", "rows": rows, "wall_time_s": time.perf_counter() - t0}
+    write_json(name, d)
+    return d["others_check"]
 
 
 def _reference():
@@ -267,10 +308,14 @@ if __name__ == "__main__":
     ap.add_argument("--name", default=None, help="output name (default proxies_fit_table)")
     ap.add_argument("--scaling", action="store_true",
                     help="add the kmp/k_cytoplasm scaling check to the JSON of --name")
+    ap.add_argument("--others", action="store_true",
+                    help="add the k_wall / k_membrane check at 0.0762 to the JSON of --name")
     ap.add_argument("--figure", action="store_true",
                     help="only rebuild the table and redraw the PNG from the JSON of --name")
     a = ap.parse_args()
-    if a.scaling:
+    if a.others:
+        print(json.dumps(others_check(a.name or "proxies_fit_table"), indent=1))
+    elif a.scaling:
         print(json.dumps(scaling_check(a.name or "proxies_fit_table", quick=a.quick), indent=1))
     elif a.figure:
         from benchmarks._common import results_dir
