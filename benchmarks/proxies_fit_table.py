@@ -16,7 +16,17 @@ up to ~0.05 (the seed spread), so the fit is of seed 0's curve, not of the ensem
 
 Writes ``results/proxies_fit_table.json`` and ``.png`` (ε* against kmp/kmm: the paper, seed 0
 before and after the fit, the 8-seed mean before). ``--quick``: the reduced cell, plate at
-0.25 µm/s, two ratios, one step (written under ``results/quick/``).
+0.25 µm/s, two ratios, one step (written under ``results/quick/``). ``--init V --name N``: the
+same fit from ``k_cytoplasm = V`` (shipped: ``--init 0.3 --name proxies_fit_table_from_0.3``).
+Checks merged into the JSON afterwards (each a few plain runs): ``--scaling`` (does ε* depend on
+kmp/k_cytoplasm only?) and ``--others`` (do k_wall, k_membrane move the plateau?);
+``--figure`` rebuilds the table, the conclusion and the PNG from the JSON.
+
+Result (shipped JSON, ``conclusion``): from 0.245 the fit stays at 0.245 (rms of the exact ε*
+against the paper 0.058, largest deviation 0.090); from 0.3 it comes back to 0.2456 (rms 0.110
+-> 0.065). The table is not reached: one trajectory's ε* is rough (0.1 for a 0.5% change), and
+ε* depends almost only on kmp/k_cytoplasm, so this stiffness slides the curve along
+log(kmp/kmm) without changing its shape (steep rise, plateau near 0.6; the paper's is gradual).
 """
 
 from __future__ import annotations
