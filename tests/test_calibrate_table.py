@@ -64,7 +64,7 @@ def test_window_derivative_in_k_cytoplasm_matches_finite_differences():
     hi = P.run_proxies(setup, {"k_cytoplasm": pt["k_cytoplasm"] + h}, theta0=pt, cut=cut)
     lo = P.run_proxies(setup, {"k_cytoplasm": pt["k_cytoplasm"] - h}, theta0=pt, cut=cut)
     fd = (float(hi.eps_event) - float(lo.eps_event)) / (2 * h)
-    assert g.d_eps_proxy["k_cytoplasm"] == pytest.approx(fd, rel=0.05)
+    assert g.d_eps_proxy["k_cytoplasm"] == pytest.approx(fd, rel=1e-4)  # measured: 8e-9
 
 
 @pytest.mark.parametrize("kw, name", [
