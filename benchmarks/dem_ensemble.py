@@ -418,8 +418,8 @@ def plot(data, path):
 
     rows, rows_r = data["rows"], data.get("rows_relaxation", [])
     B = np.array([r["B"] for r in rows])
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12.5, 5.4), layout="constrained",
-                                  gridspec_kw={"width_ratios": [1.4, 1]})
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 6.2), layout="constrained",
+                                  gridspec_kw={"width_ratios": [1.3, 1]})
     n = data["n_steps"]
 
     def line(rs, key, color, marker, label, **kw):
@@ -427,27 +427,24 @@ def plot(data, path):
         if pts:
             ax.plot(*zip(*pts), color=color, marker=marker, label=label, **kw)
 
-    line(rows, "sequential", "C0", "o", "sequential: single-member chunk, one cell after another")
-    line(rows, "batched", "C1", "s", "batched: one compiled call over B cells, stale tables "
-         "rebuilt member by member")
-    line(rows, "batched_shared_rebuild", "C4", "^", "batched, all B tables rebuilt when any is "
-         "stale (step_batched; before)")
-    line(rows_r, "batched_shared_rebuild", "C4", "^", "same, relaxation window", ls="--",
-         mfc="none", alpha=0.7)
+    line(rows, "sequential", "C0", "o", "sequential (cells one after another)")
+    line(rows, "batched", "C1", "s", "batched, one call (member-by-member rebuild)")
+    line(rows, "batched_shared_rebuild", "C4", "^", "batched, shared rebuild (step_batched)")
+    line(rows_r, "batched_shared_rebuild", "C4", "^", "batched, shared rebuild, relaxation",
+         ls="--", mfc="none", alpha=0.7)
     line(rows_r, "sequential", "C0", "o", "sequential, relaxation window", ls="--",
          mfc="none", alpha=0.7)
     line(rows_r, "batched", "C1", "s", "batched, relaxation window", ls="--", mfc="none",
          alpha=0.7)
-    line(rows, "vmap_of_single", "C3", "v",
-         "jit(vmap(single chunk)): the batched path before this suite")
+    line(rows, "vmap_of_single", "C3", "v", "jit(vmap(single chunk)), the oldest path")
     sh = data.get("sharded_2_cpu_devices", {})
     if sh.get("rows"):
         x = [r["B"] for r in sh["rows"]]
         ax.plot(x, [r["sharded"]["cell_steps_per_s_best"] for r in sh["rows"]], color="C2",
-                marker="D", label="batched, sharded over 2 forced host devices")
+                marker="D", label="batched, sharded over 2 host devices")
         ax.plot(x, [r["one_device"]["cell_steps_per_s_best"] for r in sh["rows"]], color="C2",
                 marker="D", ls=":", mfc="none", alpha=0.7,
-                label="batched on 1 device of that same 2-device process")
+                label="batched, 1 device (same 2-device process)")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xticks(B, [str(b) for b in B])
@@ -465,18 +462,17 @@ def plot(data, path):
                  f"{n} steps per member\nsolid: compression window (plate moving, after the "
                  "relaxation); dashed: relaxation window", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2,
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2,
               frameon=False)
     per = 1000.0 / n
     xi = np.arange(len(B))
     w = 0.2
-    bars = [(rows, "sequential_total", "C0", None,
-             "sequential (= batched, member by member), compression window"),
+    bars = [(rows, "sequential_total", "C0", None, "sequential = batched, compression"),
             (rows, "batched_shared_rebuild_tables_built", "C4", None,
-             "batched, shared rebuild, compression window"),
-            (rows_r, "sequential_total", "C0", "//", "sequential (= batched), relaxation window"),
+             "shared rebuild, compression"),
+            (rows_r, "sequential_total", "C0", "//", "sequential = batched, relaxation"),
             (rows_r, "batched_shared_rebuild_tables_built", "C4", "//",
-             "batched, shared rebuild, relaxation window")]
+             "shared rebuild, relaxation")]
     for k, (rs, key, color, hatch, label) in enumerate(bars):
         if len(rs) != len(B):
             continue
@@ -485,11 +481,11 @@ def plot(data, path):
                 label=label, alpha=1.0 if hatch is None else 0.6)
     ax2.set_xticks(xi, [str(b) for b in B])
     ax2.set_xlabel("batch size B (cells)")
-    ax2.set_ylabel(f"neighbour-table builds per member per 1000 steps")
+    ax2.set_ylabel("neighbour-table builds per member per 1000 steps")
     ax2.set_title("Neighbour-table builds: a shared rebuild builds all B tables when any\n"
                   "member needs one (jit(vmap(single chunk)) builds at every step: 1000)",
                   fontsize=9)
-    ax2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2,
+    ax2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2,
                frameon=False)
     ax2.grid(True, axis="y", alpha=0.3)
     m = data["machine"]
