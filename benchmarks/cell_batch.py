@@ -3,9 +3,12 @@
 ``compress_ensemble(cells, ratio, batched=True)`` runs the compression phase of several seeds as
 one ``vmap`` over the compiled chunk; ``batched=False`` runs them one after another. Both run
 the same dynamics (equal up to rounding: vmap may fuse the arithmetic differently; the ``ε*`` of
-the seeds here come out identical, checked). On CPU the batch is slower: under ``vmap`` the
-neighbour-list rebuild (a ``lax.cond``) becomes a select that rebuilds for every member at every
-step. Writes ``results/cell_batch.json`` (``--quick``: 2 seeds).
+the seeds here come out identical, checked). On CPU the batch is slower. When
+``results/cell_batch.json`` was written the batched chunk was a ``vmap`` of the single-cell
+chunk, under which the neighbour-list rebuild (a ``lax.cond``) becomes a select that rebuilds
+for every member at every step; it now rebuilds each member's table only when that member needs
+it, and ``benchmarks/dem_ensemble.py`` measures the remaining gap against batch size. Writes
+``results/cell_batch.json`` (``--quick``: 2 seeds).
 """
 
 from __future__ import annotations
