@@ -39,7 +39,8 @@ plate at rest: many rebuilds). The cost of one rebuild is fitted from the sequen
 windows at the same ``B``; with them, the share of each mode's time spent rebuilding.
 
 Writes ``results/dem_ensemble.json`` and ``results/dem_ensemble.png`` (``--quick``: B in (1, 4),
-50 steps after a 25-step relaxation, 2 rounds, no ``vmap_of_single``/sharded, in
+50 steps after a 25-step relaxation, 2 rounds, no ``batched_shared_rebuild``,
+``vmap_of_single`` or sharded runs, in
 ``results/quick/``). Full run: about 8 minutes here.
 """
 
@@ -206,7 +207,8 @@ def _unit_costs(setup, reps=20):
     return {"build_s": best(fb, state), "step_s_incl_dispatch": best(fs, params, state, nbrs)}
 
 
-def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
+def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression",
+                shared_rebuild=True):
     """Interleaved rounds of sequential / batched (/ vmap_of_single) for the first ``b``
     members; rebuild counts and a same-result check from the last outputs. ``phase``:
     ``"compression"`` (from the relaxed starts, plate moving) or ``"relaxation"`` (from the
@@ -221,7 +223,6 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
     single = setup["single"]
     n_int = n_steps // CHECK_EVERY
     batched = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, True)
-    shared = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, "shared_rebuild")
     stacked = _stack(starts)
     bargs = _batched_args(stacked, b)
     z, f0, lim = jnp.zeros((), jnp.int32), jnp.zeros((), bool), jnp.asarray(2 ** 30, jnp.int32)
@@ -248,7 +249,11 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
         last["batched_shared_rebuild"] = shared(*bargs)
         return last["batched_shared_rebuild"]
 
-    fns = {"sequential": seq, "batched": bat, "batched_shared_rebuild": bat_shared}
+    fns = {"sequential": seq, "batched": bat}
+    if shared_rebuild:
+        shared = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, "shared_rebuild")
+        fns["batched_shared_rebuild"] = bat_shared
+    batched_keys = [k for k in ("batched", "batched_shared_rebuild") if k in fns]
     if vmap_fn is not None:
         def old():
             last["vmap_of_single"] = vmap_fn(*bargs)
@@ -263,28 +268,29 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression"):
         row[key] = _stats(t[key]["samples"], cell_steps)
     own = np.array([int(_builds(o[1], s[2])) for o, s in zip(last["sequential"], starts)])
     each = _builds(last["batched"][1], stacked[2])
-    union = _builds(last["batched_shared_rebuild"][1], stacked[2])
     reb = {"sequential_per_member": own.tolist(), "sequential_total": int(own.sum()),
-           "batched_per_member": each.tolist(), "batched_tables_built": int(each.sum()),
-           "batched_shared_rebuild_per_member": union.tolist(),
-           "batched_shared_rebuild_rebuild_steps": int(union.max()),
-           "batched_shared_rebuild_tables_built": int(union.max()) * b}
+           "batched_per_member": each.tolist(), "batched_tables_built": int(each.sum())}
+    if shared_rebuild:
+        union = _builds(last["batched_shared_rebuild"][1], stacked[2])
+        reb.update({"batched_shared_rebuild_per_member": union.tolist(),
+                    "batched_shared_rebuild_rebuild_steps": int(union.max()),
+                    "batched_shared_rebuild_tables_built": int(union.max()) * b})
     if vmap_fn is not None:
         reb["vmap_of_single_tables_built"] = b * n_steps  # the select builds at every step
         reb["vmap_of_single_counted_per_member"] = _builds(last["vmap_of_single"][1],
                                                            stacked[2]).tolist()
     row["rebuilds"] = reb
     row["sequential_member_seconds_min"] = np.min(np.array(member_times[1:]), axis=0).tolist()
-    flags = [int(o[3]) for o in last["sequential"]] + np.asarray(last["batched"][3]).tolist() \
-        + np.asarray(last["batched_shared_rebuild"][3]).tolist()
+    flags = [int(o[3]) for o in last["sequential"]] + sum(
+        (np.asarray(last[k][3]).tolist() for k in batched_keys), [])
     row["flags_all_zero"] = not any(flags)
     f_seq = np.stack([np.asarray(o[5][1]) for o in last["sequential"]])
     scale = max(np.max(np.abs(f_seq)), 1e-300)
-    for key in ("batched", "batched_shared_rebuild"):
+    for key in batched_keys:
         row[f"plate_force_max_rel_diff_{key}_vs_sequential"] = float(
             np.max(np.abs(np.asarray(last[key][5][1]) - f_seq)) / scale)
     row["seeped_in_window"] = int(np.asarray(last["batched"][5][2]).any(axis=1).sum())
-    for key in ("batched", "batched_shared_rebuild"):
+    for key in batched_keys:
         row[f"speedup_{key}_over_sequential"] = (row[key]["cell_steps_per_s_best"]
                                                  / row["sequential"]["cell_steps_per_s_best"])
     return row
@@ -329,10 +335,12 @@ def _batched_rebuild_costs(phases, units):
         if rc is None:
             continue
         for key in ("batched", "batched_shared_rebuild"):
+            if key not in rr or key not in rc:
+                continue
             tables = f"{key}_tables_built"
             dn = rr["rebuilds"][tables] - rc["rebuilds"][tables]
             dt = rr[key]["seconds_min"] - rc[key]["seconds_min"]
-            c = dt / dn if dn > 0 else float("nan")
+            c = dt / dn if dn > 0 and dt > 0 else float("nan")  # nan: windows too alike
             for row in (rc, rr):
                 n = row["rebuilds"][tables]
                 row[f"{key}_seconds_per_table_build"] = c
@@ -474,7 +482,7 @@ def plot(data, path):
             (rows_r, "batched_shared_rebuild_tables_built", "C4", "//",
              "shared rebuild, relaxation")]
     for k, (rs, key, color, hatch, label) in enumerate(bars):
-        if len(rs) != len(B):
+        if len(rs) != len(B) or any(key not in r["rebuilds"] for r in rs):
             continue
         v = np.array([r["rebuilds"][key] for r in rs]) / B * per
         ax2.bar(xi + (k - 1.5) * w, v, w, color=color, hatch=hatch, edgecolor="white",
@@ -498,7 +506,7 @@ def plot(data, path):
 
 
 def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, rounds=None,
-        relax_time=None, vmap_max_b=None, sharded=None) -> dict:
+        relax_time=None, vmap_max_b=None, sharded=None, shared_rebuild=None) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -510,6 +518,7 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
     relax_time = relax_time if relax_time is not None else (0.25 if quick else 30.0)
     vmap_max_b = vmap_max_b if vmap_max_b is not None else (0 if quick else 1)
     sharded = (not quick) if sharded is None else sharded
+    shared_rebuild = (not quick) if shared_rebuild is None else shared_rebuild
     if n_steps % CHECK_EVERY:
         raise ValueError(f"n_steps: a multiple of {CHECK_EVERY}")
     load0 = os.getloadavg()
@@ -525,29 +534,34 @@ def run(quick: bool = False, *, out_dir=None, batch_sizes=None, n_steps=None, ro
         for phase, rows in phases.items():
             vm = vmap_fn if (b <= vmap_max_b and phase == "compression") else None
             row = _time_batch(setup, b, n_steps, rounds if phase == "compression"
-                              else max(2, rounds - 1), vm, phase)
+                              else max(2, rounds - 1), vm, phase, shared_rebuild)
             reb = row["rebuilds"]
             rows.append(row)
             msg = (f"dem_ensemble: {phase}, B={b}: sequential "
                    f"{row['sequential']['cell_steps_per_s_best']:,.0f}, batched "
-                   f"{row['batched']['cell_steps_per_s_best']:,.0f}, batched (shared rebuild) "
-                   f"{row['batched_shared_rebuild']['cell_steps_per_s_best']:,.0f}")
+                   f"{row['batched']['cell_steps_per_s_best']:,.0f}")
+            if "batched_shared_rebuild" in row:
+                msg += (", batched (shared rebuild) "
+                        f"{row['batched_shared_rebuild']['cell_steps_per_s_best']:,.0f}")
             if "vmap_of_single" in row:
                 msg += f", vmap(single) {row['vmap_of_single']['cell_steps_per_s_best']:,.0f}"
-            log(msg + f" cell-steps/s; tables built: sequential {reb['sequential_total']}, "
-                f"batched {reb['batched_tables_built']}, shared rebuild "
-                f"{reb['batched_shared_rebuild_tables_built']} "
-                f"({reb['batched_shared_rebuild_rebuild_steps']} rebuild steps)")
+            msg += (f" cell-steps/s; tables built: sequential {reb['sequential_total']}, "
+                    f"batched {reb['batched_tables_built']}")
+            if "batched_shared_rebuild_tables_built" in reb:
+                msg += (f", shared rebuild {reb['batched_shared_rebuild_tables_built']} "
+                        f"({reb['batched_shared_rebuild_rebuild_steps']} rebuild steps)")
+            log(msg)
     rows = phases["compression"]
     units.update(_rebuild_cost(phases, n_steps))
     _batched_rebuild_costs(phases, units)
     for row in rows + phases["relaxation"]:
-        if "rebuild_share_of_batched_time" not in row:
-            continue
+        if not np.isfinite(row.get("rebuild_share_of_batched_time", np.nan)):
+            continue  # the two windows' rebuild counts or times too close for an estimate
         log(f"dem_ensemble: {row['phase']}, B={row['B']}: share of the time in rebuilds: "
             f"sequential {100 * row['rebuild_share_of_sequential_time']:.0f} %, batched "
-            f"{100 * row['rebuild_share_of_batched_time']:.0f} %, shared rebuild "
-            f"{100 * row['rebuild_share_of_batched_shared_rebuild_time']:.0f} %")
+            f"{100 * row['rebuild_share_of_batched_time']:.0f} %"
+            + (f", shared rebuild {100 * row['rebuild_share_of_batched_shared_rebuild_time']:.0f}"
+               " %" if "rebuild_share_of_batched_shared_rebuild_time" in row else ""))
     out = {
         "cell": "CellConfig() (default: paper's cell)", "n_particles": setup["starts"][0][1].n,
         "n_steps": n_steps, "check_every": CHECK_EVERY, "plate_speed_um_per_s": PLATE_SPEED,

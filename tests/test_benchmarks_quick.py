@@ -61,7 +61,7 @@ def test_dem_ensemble_suite_tiny(tmp_path):
         sys.path.remove(ROOT)
     assert len(set(dem_ensemble.members(32))) == 32  # distinct (seed, ratio) members
     res = dem_ensemble.run(quick=True, out_dir=tmp_path, batch_sizes=(2,), n_steps=25,
-                           rounds=1, relax_time=0.01)
+                           rounds=1, relax_time=0.01, shared_rebuild=True)
     data = json.loads((tmp_path / "dem_ensemble.json").read_text())
     assert (tmp_path / "dem_ensemble.png").stat().st_size > 10_000
     row = data["rows"][0]
