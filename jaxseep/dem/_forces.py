@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 
 from jaxseep.contact import effective_radius, tensile_force
@@ -50,10 +51,54 @@ def pair_stiffness(params, ti, tj):
     return _kind_stiffness(params, ti + tj)  # kind 0: mm, 1: mixed, 2: cc
 
 
+def _slot_dot(a, b, max_unrolled: int = 64):
+    """``sum_k a[k] * b[k]`` over the slot axis of two slot-major ``(K, N)`` arrays, as a chain
+    of ``K`` row products: XLA:CPU fuses a ``reduce`` with its producer into a scalar loop,
+    while the chain stays one vectorised elementwise loop over particles (a contact step 1.2x
+    faster)."""
+    k = a.shape[0]
+    if k == 0 or k > max_unrolled:
+        return jnp.sum(a * b, axis=0)
+    total = a[0] * b[0]
+    for row in range(1, k):
+        total = total + a[row] * b[row]
+    return total
+
+
+@jax.custom_jvp
+def _inv_sqrt(x):
+    """``1/sqrt(x)`` elementwise for positive normal ``x`` (relative error <= 4.5e-16, 2 ulp).
+
+    In float64 the classic bit-level seed (the exponent halved by an integer shift) is refined
+    by four Newton steps ``y <- y (3/2 - x y^2 / 2)``: on XLA:CPU the float64 square root and
+    divisions are most of what a contact costs, and this replaces all of them with multiplies.
+    Integer and float64 arithmetic only, so the result does not depend on how a backend
+    approximates ``rsqrt`` in its vector and scalar code paths (which made trajectories depend
+    on the neighbour-table capacity). The derivative is the exact ``-y^3/2`` (custom JVP), not
+    the derivative of the iteration.
+    """
+    if x.dtype != jnp.float64:
+        return jax.lax.rsqrt(x)
+    bits = jax.lax.bitcast_convert_type(x, jnp.int64)
+    y = jax.lax.bitcast_convert_type(jnp.int64(0x5FE6EB50C7B537A9) - (bits >> 1), x.dtype)
+    half = 0.5 * x
+    for _ in range(4):  # relative error 3.4e-2 -> 1.7e-3 -> 4.5e-6 -> 3e-11 -> round-off
+        y = y * (1.5 - half * y * y)
+    return y
+
+
+@_inv_sqrt.defjvp
+def _inv_sqrt_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    y = _inv_sqrt(x)
+    return y, -0.5 * y * y * y * dx
+
+
 def _pairs(scene, state, nbrs):
     """Pair geometry over the slot-major neighbour table (K, N): neighbour index ``j``,
-    separation per axis ``x_j - x_i``, distance, overlap ``r_i + r_j - d`` (negative in empty
-    slots and for inactive particles), effective radius and pair kind ``t_i + t_j``.
+    separation per axis ``x_j - x_i``, distance and its inverse, overlap ``r_i + r_j - d``
+    (negative in empty slots and for inactive particles), effective radius and pair kind
+    ``t_i + t_j``.
 
     Scenes with a neighbour list and without growth take ``r_i + r_j``, ``Reff`` and the kind
     from the table (stored at its build: two gathers fewer per pair and step); tiny all-pairs
@@ -62,7 +107,10 @@ def _pairs(scene, state, nbrs):
     j = nbrs.idx
     dx = tuple(p[j] - p[None, :] for p in state.pos)
     d2 = sum(d * d for d in dx)
-    dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))  # coincident centres: no direction, no force
+    # centres closer than 1e-18 µm count as coincident: no direction (dx ~ 0), no force, full
+    # overlap. (A where, not a clip: min/max stop XLA:CPU from vectorising the loop.)
+    inv_dist = _inv_sqrt(jnp.where(d2 > 1e-36, d2, 1.0))
+    dist = d2 * inv_dist
     if scene.neighbors is not None and not scene.growth:
         rsum, reff, kind = nbrs.rsum, nbrs.reff, nbrs.kind
     else:
@@ -73,7 +121,7 @@ def _pairs(scene, state, nbrs):
         reff = effective_radius(ri, rj)
         kind = state.ptype[None, :] + state.ptype[j]
     overlap = rsum - dist
-    return j, dx, dist, overlap, reff, kind
+    return j, dx, dist, inv_dist, overlap, reff, kind
 
 
 def _kind_stiffness(params, kind):
@@ -91,25 +139,19 @@ def contact_forces(scene, params, state, nbrs, vel=None):
     while in contact, where ``v_n = (v_j - v_i) . n`` (it resists approach and separation).
     ``vel`` defaults to ``state.vel``. Inactive particles feel and exert nothing.
     """
-    j, dx, dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    j, dx, dist, inv_dist, overlap, reff, kind = _pairs(scene, state, nbrs)
     k = _kind_stiffness(params, kind)
     magnitude = scene.law.force(k, reff, overlap)  # > 0: repulsion; 0 for overlap <= 0
-    coef = -magnitude / dist  # force on i = -F n = -F dx / d
+    coef = -magnitude * inv_dist  # force on i = -F n = -F dx / d
     if scene.dashpot:
         vel = state.vel if vel is None else vel
-        vn = sum((v[j] - v[None, :]) * d for v, d in zip(vel, dx)) / dist
-        coef = coef + jnp.where(overlap > 0, params.dashpot * vn / dist, 0.0)
-    return tuple(jnp.sum(coef * d, axis=0) for d in dx)
+        vn = sum((v[j] - v[None, :]) * d for v, d in zip(vel, dx)) * inv_dist
+        coef = coef + jnp.where(overlap > 0, params.dashpot * vn * inv_dist, 0.0)
+    return tuple(_slot_dot(coef, d) for d in dx)
 
 
-def bond_forces(scene, params, state):
-    """Ring tensile law (5) between bonded neighbours: ``F = kmm * Rm * a_mm``.
-
-    ``a_mm`` is half the extension of the centre distance beyond ``State.bond_rest`` (the
-    paper's convention); ``Rm`` is the mean radius of the two particles (the membrane radius).
-    The force pulls the pair together; without ``Scene.bond_compression`` it is zero when the
-    bond is shorter than its rest length. Returns per-axis forces on all N particles.
-    """
+def _bond_forces_bonded(scene, params, state):
+    """:func:`bond_forces` on the ``n_bonded`` particles that have bonds (the first rows)."""
     n = state.radius.shape[0]
     nb = state.bond_partner.shape[0]
     partner = state.bond_partner
@@ -126,11 +168,20 @@ def bond_forces(scene, params, state):
     pull = jnp.where(valid, tensile_force(params.kmm, rm, a_mm), 0.0)
     pull = jnp.where(state.alive[:nb, None] & state.alive[j], pull, 0.0)
     coef = pull / dist  # force on i = +F n
-    out = []
-    for d in dx:
-        f = jnp.sum(coef * d, axis=1)
-        out.append(jnp.concatenate([f, jnp.zeros((n - nb,), f.dtype)]) if nb < n else f)
-    return tuple(out)
+    return tuple(jnp.sum(coef * d, axis=1) for d in dx)
+
+
+def bond_forces(scene, params, state):
+    """Ring tensile law (5) between bonded neighbours: ``F = kmm * Rm * a_mm``.
+
+    ``a_mm`` is half the extension of the centre distance beyond ``State.bond_rest`` (the
+    paper's convention); ``Rm`` is the mean radius of the two particles (the membrane radius).
+    The force pulls the pair together; without ``Scene.bond_compression`` it is zero when the
+    bond is shorter than its rest length. Returns per-axis forces on all N particles.
+    """
+    n = state.radius.shape[0]
+    return tuple(jnp.zeros((n,), f.dtype).at[:f.shape[0]].set(f)
+                 for f in _bond_forces_bonded(scene, params, state))
 
 
 def plate_position(params, time):
@@ -187,8 +238,10 @@ def total_force(scene, params, state, nbrs, vel=None):
     """
     vel = state.vel if vel is None else vel
     forces = list(contact_forces(scene, params, state, nbrs, vel))
-    if scene.bonds:
-        forces = [f + b for f, b in zip(forces, bond_forces(scene, params, state))]
+    if scene.bonds:  # an in-place add on the bonded rows (a zero-padded concatenation fused
+        # with the contact sum stops XLA:CPU from vectorising it: 2.6x slower)
+        forces = [f.at[:b.shape[0]].add(b)
+                  for f, b in zip(forces, _bond_forces_bonded(scene, params, state))]
     axial = None
     if scene.wall:
         axial = wall_force(scene, params, state)
@@ -212,7 +265,7 @@ def potential_energy(scene, params, state, nbrs):
 
     The applied load's work and adhesion are not included (they are not used for energy
     checks: the load is time dependent and adhesion has a cut-off)."""
-    j, dx, dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    j, dx, dist, inv_dist, overlap, reff, kind = _pairs(scene, state, nbrs)
     k = _kind_stiffness(params, kind)
     energy = 0.5 * jnp.sum(scene.law.energy(k, reff, overlap))  # full list: each pair twice
     if scene.bonds:

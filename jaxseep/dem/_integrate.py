@@ -152,7 +152,7 @@ def _critical_dt(scene, params, state, nbrs, overlap_ref):
     if nbrs is None:
         nbrs = _neighbors.allocate(scene.neighbors, state)
     dtype = state.radius.dtype
-    j, dx, dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    j, dx, dist, _, overlap, reff, kind = _pairs(scene, state, nbrs)
     live = (j != jnp.arange(state.n)[None, :]) & state.alive[None, :] & state.alive[j]
     ri, rj = state.radius[None, :], state.radius[j]
     near = live & (overlap > -overlap_ref * (ri + rj))
