@@ -51,6 +51,12 @@ def pair_stiffness(params, ti, tj):
     return _kind_stiffness(params, ti + tj)  # kind 0: mm, 1: mixed, 2: cc
 
 
+def _gather(values, index):
+    """``values[index]`` for indices known to be in ``[0, len(values))``: unsigned, so that no
+    wrap-around of negative indices is computed in every gather of every step."""
+    return values[index.astype(jnp.uint32)]
+
+
 def _slot_dot(a, b, max_unrolled: int = 64):
     """``sum_k a[k] * b[k]`` over the slot axis of two slot-major ``(K, N)`` arrays, as a chain
     of ``K`` row products: XLA:CPU fuses a ``reduce`` with its producer into a scalar loop,
@@ -67,7 +73,8 @@ def _slot_dot(a, b, max_unrolled: int = 64):
 
 @jax.custom_jvp
 def _inv_sqrt(x):
-    """``1/sqrt(x)`` elementwise for positive normal ``x`` (relative error <= 4.5e-16, 2 ulp).
+    """``1/sqrt(x)`` elementwise for ``1e-300 <= x <= 1e300`` (relative error <= 4.5e-16, 2 ulp;
+    the engine calls it with ``x >= 1e-36``).
 
     In float64 the classic bit-level seed (the exponent halved by an integer shift) is refined
     by four Newton steps ``y <- y (3/2 - x y^2 / 2)``: on XLA:CPU the float64 square root and
@@ -105,7 +112,7 @@ def _pairs(scene, state, nbrs):
     scenes and growing scenes gather radii, types and the alive mask every step.
     """
     j = nbrs.idx
-    dx = tuple(p[j] - p[None, :] for p in state.pos)
+    dx = tuple(_gather(p, j) - p[None, :] for p in state.pos)
     d2 = sum(d * d for d in dx)
     # centres closer than 1e-18 µm count as coincident: no direction (dx ~ 0), no force, full
     # overlap. (A where, not a clip: min/max stop XLA:CPU from vectorising the loop.)
@@ -115,11 +122,11 @@ def _pairs(scene, state, nbrs):
         rsum, reff, kind = nbrs.rsum, nbrs.reff, nbrs.kind
     else:
         n = state.radius.shape[0]
-        ri, rj = state.radius[None, :], state.radius[j]
-        live = (j != jnp.arange(n)[None, :]) & state.alive[None, :] & state.alive[j]
+        ri, rj = state.radius[None, :], _gather(state.radius, j)
+        live = (j != jnp.arange(n)[None, :]) & state.alive[None, :] & _gather(state.alive, j)
         rsum = jnp.where(live, ri + rj, -1.0)
         reff = effective_radius(ri, rj)
-        kind = state.ptype[None, :] + state.ptype[j]
+        kind = state.ptype[None, :] + _gather(state.ptype, j)
     overlap = rsum - dist
     return j, dx, dist, inv_dist, overlap, reff, kind
 
@@ -145,7 +152,7 @@ def contact_forces(scene, params, state, nbrs, vel=None):
     coef = -magnitude * inv_dist  # force on i = -F n = -F dx / d
     if scene.dashpot:
         vel = state.vel if vel is None else vel
-        vn = sum((v[j] - v[None, :]) * d for v, d in zip(vel, dx)) * inv_dist
+        vn = sum((_gather(v, j) - v[None, :]) * d for v, d in zip(vel, dx)) * inv_dist
         coef = coef + jnp.where(overlap > 0, params.dashpot * vn * inv_dist, 0.0)
     return tuple(_slot_dot(coef, d) for d in dx)
 

@@ -93,9 +93,13 @@ def _complete(scene, params, state, moved, vel, nbrs):
     else:
         new_vel = _overdamped_velocity(params, moved, force)
     new = moved.replace(force=force, vel=new_vel, step=state.step + 1)
+    # one reduction for both checks: the largest (step length^2 - radius^2), poisoned (NaN) by
+    # any non-finite position or force (boolean any/all cost several kernels each on XLA:CPU)
     step_len2 = sum((dt * v) ** 2 for v in vel)
-    runaway = jnp.any(step_len2 > state.radius * state.radius)
-    finite = jnp.all(jnp.isfinite(sum(moved.pos))) & jnp.all(jnp.isfinite(sum(force)))
+    poison = 0.0 * (sum(moved.pos) + sum(force))
+    worst = jnp.max(step_len2 - state.radius * state.radius + poison)
+    finite = jnp.isfinite(worst)
+    runaway = worst > 0
     flags = (jnp.where(finite, 0, FLAG_NONFINITE) | jnp.where(runaway, FLAG_RUNAWAY, 0)
              | jnp.where(nbrs.overflow, FLAG_OVERFLOW, 0)).astype(jnp.int32)
     return new, flags

@@ -14,7 +14,7 @@ flagged (``overflow``) and the counts needed are recorded (``max_count``, ``max_
 driver then reallocates larger capacities and reruns the chunk, so a contact is never lost
 silently.
 
-Inside a run the table is rebuilt when ``2 max|dx| + 2 max dr > skin`` since the last build
+Inside a run the table is rebuilt when ``2 max_i (|dx_i| + dr_i) > skin`` since the last build
 (displacements ``dx`` and radius growth ``dr``): until then no pair can have come into contact
 unseen. Tiny scenes skip all this and use the all-pairs table (:func:`all_pairs`).
 """
@@ -298,14 +298,17 @@ def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
 
 
 def is_stale(spec: NeighborSpec, nbrs: NeighborList, state):
-    """Whether a contact could have appeared unseen: ``2 max|dx| + 2 max dr > skin``, or a
-    particle was activated or deactivated since the build."""
+    """Whether a contact could have appeared unseen since the build: ``2 max_i (|dx_i| + dr_i)
+    > skin`` (displacement ``dx_i`` and radius growth ``dr_i`` since the build; a pair's gap
+    shrinks by at most ``|dx_i| + |dx_j| + dr_i + dr_j``), or a particle was activated or
+    deactivated since the build. One reduction (a particle whose activity changed counts as
+    infinitely far moved)."""
     pos, radius, alive = state.pos, state.radius, state.alive
     disp2 = sum((p - r) ** 2 for p, r in zip(pos, nbrs.ref_pos))
-    moved = jnp.sqrt(jnp.max(jnp.where(alive, disp2, 0.0)))
-    grown = jnp.max(jnp.where(alive, radius - nbrs.ref_radius, 0.0))
-    activated = jnp.any(alive != nbrs.ref_alive)
-    return (2.0 * moved + 2.0 * jnp.maximum(grown, 0.0) > spec.skin) | activated
+    grown = radius - nbrs.ref_radius
+    reach = jnp.sqrt(disp2) + jnp.where(grown > 0, grown, 0.0)
+    reach = jnp.where(alive != nbrs.ref_alive, jnp.inf, jnp.where(alive, reach, 0.0))
+    return 2.0 * jnp.max(reach) > spec.skin
 
 
 def rebuild(spec: NeighborSpec, nbrs: NeighborList, state) -> NeighborList:
