@@ -159,10 +159,10 @@ def _slot_data(idx, state):
     own = jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32)[None, :], idx.shape)
     j = jnp.where(empty, own, idx).astype(jnp.int32)
     ri = state.radius[None, :]
-    rj = state.radius[j]
+    rj = state.radius[j.astype(jnp.uint32)]  # unsigned: no negative-index wrap
     rsum = jnp.where(empty, -1.0, ri + rj).astype(state.radius.dtype)
     reff = ri * rj / (ri + rj)
-    kind = (state.ptype[None, :] + state.ptype[j]).astype(jnp.int32)
+    kind = (state.ptype[None, :] + state.ptype[j.astype(jnp.uint32)]).astype(jnp.int32)
     return j, rsum, reff, kind
 
 
@@ -274,9 +274,10 @@ def build(spec: NeighborSpec, state) -> NeighborList:
             ok = ok & (c >= 0) & (c < spec.shape[a])
             lin = lin + c * int(strides[a])
         cells.append(jnp.where(ok, lin, n_cells))
-    cand = table[:, jnp.stack(cells, axis=0)].reshape(-1, n)  # (3^dim C, N)
+    cells = jnp.stack(cells, axis=0).astype(jnp.uint32)  # unsigned gathers: no index wrap
+    cand = table[:, cells].reshape(-1, n)  # (3^dim C, N)
     own = jnp.arange(n, dtype=jnp.int32)
-    safe = jnp.minimum(cand, n - 1)
+    safe = jnp.minimum(cand, n - 1).astype(jnp.uint32)
     d2 = sum((pos[a][safe] - pos[a][None, :]) ** 2 for a in range(dim))
     cut = radius[None, :] + radius[safe] + spec.skin
     accept = (cand < n) & (cand != own[None, :]) & (d2 < cut * cut) & alive[None, :]
