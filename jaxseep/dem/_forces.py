@@ -154,16 +154,7 @@ def contact_forces(scene, params, state, nbrs, vel=None):
         vel = state.vel if vel is None else vel
         vn = sum((_gather(v, j) - v[None, :]) * d for v, d in zip(vel, dx)) * inv_dist
         coef = coef + jnp.where(overlap > 0, params.dashpot * vn * inv_dist, 0.0)
-    return tuple(_materialize(_slot_dot(coef, d)) for d in dx)
-
-
-def _materialize(x):
-    """``x`` unchanged, through an in-place update of its first element (``x[0] + 0 x[0]``):
-    XLA:CPU then keeps ``x`` in memory instead of recomputing the cheap-looking but long row
-    chain that produced it inside every consumer (velocities, flags, the carried force). An
-    ``optimization_barrier`` does not survive XLA:CPU's pipeline; this does (measured 7% on a
-    packing without bonds, whose bond add otherwise does the same)."""
-    return x.at[:1].add(x[:1] * 0.0)
+    return tuple(_slot_dot(coef, d) for d in dx)
 
 
 def _bond_forces_bonded(scene, params, state):

@@ -118,7 +118,8 @@ def test_clip_and_inputs(setup, fwd):
     clipped = P.eps_proxy_grad(setup, window=2, clip=1e-3)
     assert "kmp" in clipped.clipped
     bound = 1e-3 * clipped.eps_proxy / clipped.values["kmp"]
-    assert clipped.d_eps_proxy["kmp"] == pytest.approx(bound)
+    # the clip bounds the elasticity's magnitude and keeps the derivative's sign
+    assert clipped.d_eps_proxy["kmp"] == pytest.approx(math.copysign(bound, fwd.d_eps_proxy["kmp"]))
     with pytest.raises(ValueError, match="wrt"):
         P.eps_proxy_grad(setup, wrt=("nope",))
     with pytest.raises(ValueError, match="mode"):
