@@ -60,11 +60,14 @@ def test_window_derivative_in_k_cytoplasm_matches_finite_differences():
     pt = {"k_cytoplasm": 0.245}
     g = P.eps_proxy_grad(setup, ("k_cytoplasm",), theta=pt, window=2)  # the fit's programs
     cut = g.values["cut"]
-    h = 1e-7 * pt["k_cytoplasm"]
+    # the windowed proxy is smooth only on small scales: central differences converge to the
+    # derivative as the step shrinks (on the regenerated reduced cell: 1.3e-3 off at 1e-7,
+    # 8e-7 at 1e-9), and at 1e-9 the rounding of eps (~1e-16) is still far below 1e-4
+    h = 1e-9 * pt["k_cytoplasm"]
     hi = P.run_proxies(setup, {"k_cytoplasm": pt["k_cytoplasm"] + h}, theta0=pt, cut=cut)
     lo = P.run_proxies(setup, {"k_cytoplasm": pt["k_cytoplasm"] - h}, theta0=pt, cut=cut)
     fd = (float(hi.eps_event) - float(lo.eps_event)) / (2 * h)
-    assert g.d_eps_proxy["k_cytoplasm"] == pytest.approx(fd, rel=1e-4)  # measured: 8e-9
+    assert g.d_eps_proxy["k_cytoplasm"] == pytest.approx(fd, rel=1e-4)
 
 
 @pytest.mark.parametrize("kw, name", [
