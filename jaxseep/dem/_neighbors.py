@@ -133,10 +133,10 @@ class NeighborList:
       (0 membrane-membrane, 1 membrane-cytoplasm, 2 cytoplasm-cytoplasm). Scenes without growth
       use these instead of gathering radii and types every step.
     - ``ref_pos`` / ``ref_radius`` / ``ref_alive``: positions, radii and activity at the last
-      build (a particle activated since, e.g. by division, makes the table stale); ``max_count`` /
-      ``max_cell``: largest row and cell occupancy seen (int32, sticky; cells are counted up to
-      ``2 cell_capacity + 1``, enough for a reallocation to grow past an overflow); ``overflow``: a build
-      lost pairs (sticky); ``builds``: number of builds.
+      build (a particle activated since, e.g. by division, makes the table stale).
+    - ``max_count`` / ``max_cell``: largest row and cell occupancy seen (int32, sticky; cells are
+      counted up to ``2 cell_capacity + 1``, enough for a reallocation to grow past an
+      overflow); ``overflow``: a build lost pairs (sticky); ``builds``: number of builds.
     """
 
     idx: jax.Array
