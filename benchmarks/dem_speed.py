@@ -281,13 +281,19 @@ def jax_md_program(state, p, n_steps, skin, autodiff=False):
                     jnp.asarray(p["k_cytoplasm"])])
     dt = p["dt"]
 
-    def energy(R, nbrs, t):
+    def pair_geometry(R, nbrs):
+        """Ordered-sparse pairs: indices (padding clamped), separation, distance (1 in padding),
+        overlap (-1 in padding)."""
         i, j = nbrs.idx
         valid = i < n
         i_, j_ = jnp.minimum(i, n - 1), jnp.minimum(j, n - 1)
         dR = R[j_] - R[i_]
         d = jnp.sqrt(jnp.where(valid, jnp.sum(dR * dR, axis=1), 1.0))
         a = jnp.where(valid, r[i_] + r[j_] - d, -1.0)
+        return i_, j_, dR, d, a
+
+    def energy(R, nbrs, t):
+        i_, j_, dR, d, a = pair_geometry(R, nbrs)
         reff = r[i_] * r[j_] / (r[i_] + r[j_])
         e = jnp.sum(jnp.where(a > 0, 0.5 * kk[typ[i_] + typ[j_]] * reff * a * a, 0.0))
         bR = R[partner] - R[:nb, None, :]
@@ -301,12 +307,7 @@ def jax_md_program(state, p, n_steps, skin, autodiff=False):
         return e + jnp.sum(jnp.where(at > 0, 0.5 * p["k_wall"] * r * at * at, 0.0))
 
     def forces_autodiff(R, V, nbrs, t):
-        i, j = nbrs.idx
-        valid = i < n
-        i_, j_ = jnp.minimum(i, n - 1), jnp.minimum(j, n - 1)
-        dR = R[j_] - R[i_]
-        d = jnp.sqrt(jnp.where(valid, jnp.sum(dR * dR, axis=1), 1.0))
-        a = jnp.where(valid, r[i_] + r[j_] - d, -1.0)
+        i_, j_, dR, d, a = pair_geometry(R, nbrs)
         vn = jnp.sum((V[j_] - V[i_]) * dR, axis=1) / d
         pair = jnp.where(a > 0, p["dashpot"] * vn / d, 0.0)[:, None] * dR
         F = jax.ops.segment_sum(pair, i_, n) - jax.ops.segment_sum(pair, j_, n)
@@ -315,13 +316,7 @@ def jax_md_program(state, p, n_steps, skin, autodiff=False):
     def forces(R, V, nbrs, t):
         if autodiff:
             return forces_autodiff(R, V, nbrs, t)
-        i, j = nbrs.idx
-        valid = i < n
-        i_, j_ = jnp.minimum(i, n - 1), jnp.minimum(j, n - 1)
-        dR = R[j_] - R[i_]
-        d = jnp.sqrt(jnp.sum(dR * dR, axis=1))
-        d = jnp.where(valid, d, 1.0)
-        a = jnp.where(valid, r[i_] + r[j_] - d, -1.0)
+        i_, j_, dR, d, a = pair_geometry(R, nbrs)
         reff = r[i_] * r[j_] / (r[i_] + r[j_])
         f = jnp.where(a > 0, kk[typ[i_] + typ[j_]] * reff * a, 0.0)
         vn = jnp.sum((V[j_] - V[i_]) * dR, axis=1) / d

@@ -60,8 +60,7 @@ def _gather(values, index):
 def _slot_dot(a, b, max_unrolled: int = 64):
     """``sum_k a[k] * b[k]`` over the slot axis of two slot-major ``(K, N)`` arrays, as a chain
     of ``K`` row products: XLA:CPU fuses a ``reduce`` with its producer into a scalar loop,
-    while the chain stays one vectorised elementwise loop over particles (a contact step 1.2x
-    faster)."""
+    while the chain stays one vectorised elementwise loop over particles."""
     k = a.shape[0]
     if k == 0 or k > max_unrolled:
         return jnp.sum(a * b, axis=0)
@@ -246,7 +245,7 @@ def total_force(scene, params, state, nbrs, vel=None):
     vel = state.vel if vel is None else vel
     forces = list(contact_forces(scene, params, state, nbrs, vel))
     if scene.bonds:  # an in-place add on the bonded rows (a zero-padded concatenation fused
-        # with the contact sum stops XLA:CPU from vectorising it: 2.6x slower)
+        # with the contact sum stops XLA:CPU from vectorising it)
         forces = [f.at[:b.shape[0]].add(b)
                   for f, b in zip(forces, _bond_forces_bonded(scene, params, state))]
     axial = None

@@ -233,8 +233,7 @@ def build(spec: NeighborSpec, state) -> NeighborList:
     (equal ids are contiguous); one scatter of N entries fills the slot-major cell table; the
     ``3^dim C`` candidates of every particle are tested at once; and the accepted ones are
     compacted into the first slots of their row by a chain of selects (candidate order, so
-    a row's order does not depend on the capacity). 1.4x faster than a searchsorted cell
-    table and a scatter of all candidates.
+    a row's order does not depend on the capacity).
     """
     pos, radius, alive = state.pos, state.radius, state.alive
     n = radius.shape[0]
