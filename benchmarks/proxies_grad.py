@@ -13,6 +13,9 @@ paper's range (0.0593, 0.0667, 0.0762):
   the roughness of the per-trajectory derivative (the stress test);
 - float32: the same windowed derivative in single precision;
 - temperature: the proxy and its derivative at T = 0.003, 0.01, 0.03 µm;
+- the seed mean: the derivative of the event-time proxy averaged over 8 seeds of the reduced
+  cell at each ratio (:func:`jaxseep.dem.eps_proxy_grad_mean`), its standard error, the mean of
+  the members' central differences, and the secant of the mean exact ``ε*`` between ratios;
 - cost: a plain proxy run, a 3-parameter windowed forward gradient and a 3-parameter full-run
   forward gradient, timed interleaved in one process (best of ``reps``).
 
@@ -58,6 +61,42 @@ def cost(P, setup, reps=2):
     best = {k: min(v) for k, v in t.items()}
     return {"seconds": best, "ratio_window_fwd3": best["window_fwd3"] / best["plain"],
             "ratio_full_fwd3": best["full_fwd3"] / best["plain"]}
+
+
+def seed_mean(P, config, ratios, seeds, kw):
+    """The seed-mean derivative d<ε_proxy>/dkmp (windowed, :func:`eps_proxy_grad_mean`) at each
+    ratio over ``seeds``, its standard error, the mean of the members' central differences
+    (same windows) and the mean exact ε* (whose secant between ratios is the recipe's trend)."""
+    from jaxseep.dem._cell import compress, load_cell
+
+    cells = [load_cell(s, config) for s in seeds]
+    rows = []
+    for ratio in ratios:
+        setups = [P.proxy_setup(c, ratio, **kw) for c in cells]
+        g = P.eps_proxy_grad_mean(setups, ("kmp",), window=2)
+        fd = []
+        for setup, m in zip(setups, g.members):
+            if math.isfinite(m.eps_proxy):
+                pt = {k: m.values[k] for k in ("kmp", "kmm", "rm")}
+                fd.append(_fd(P, setup, pt, "kmp", 1e-7, m.values["cut"]))
+        exact = [compress(c, ratio, **kw).eps_star for c in cells]
+        rows.append({"kmp_ratio": ratio, "kmp": g.members[0].values["kmp"],
+                     "d_eps_mean_kmp": g.d_eps_proxy["kmp"],
+                     "d_eps_sem_kmp": g.d_eps_proxy_sem["kmp"],
+                     "d_eps_fd_mean_kmp": float(sum(fd) / len(fd)),
+                     "d_eps_members_kmp": [m.d_eps_proxy["kmp"] for m in g.members],
+                     "eps_proxy_mean": g.eps_proxy, "n_crossed": g.n_crossed,
+                     "eps_star_exact": exact,
+                     "eps_star_exact_mean": float(sum(e for e in exact if e == e) /
+                                                  max(1, sum(e == e for e in exact)))})
+        r = rows[-1]
+        print(f"seed mean at {ratio}: d<eps>/dkmp {r['d_eps_mean_kmp']:.4g} ± "
+              f"{r['d_eps_sem_kmp']:.2g} (fd {r['d_eps_fd_mean_kmp']:.4g}), members "
+              f"{[round(v, 3) for v in r['d_eps_members_kmp']]}", flush=True)
+    for a, b in zip(rows, rows[1:]):
+        b["secant_exact_mean_kmp"] = ((b["eps_star_exact_mean"] - a["eps_star_exact_mean"]) /
+                                      (b["kmp"] - a["kmp"]))
+    return {"seeds": list(seeds), "window": 2, "points": rows}
 
 
 def run(quick: bool = False, default_cell: bool = False) -> dict:
@@ -124,6 +163,7 @@ def run(quick: bool = False, default_cell: bool = False) -> dict:
         clipped = P.eps_proxy_grad(setup, clip=1.0)
         out["clip_full_run"] = {"clip_elasticity": 1.0, "d_eps": clipped.d_eps_proxy,
                                 "clipped": list(clipped.clipped)}
+        out["seed_mean"] = seed_mean(P, CellConfig.small(), ratios, range(8), kw)
     out["cost_small"] = cost(P, P.proxy_setup(cell, 0.0762, **kw))
     if default_cell:
         out["cost_default"] = cost(P, P.proxy_setup(load_cell(0), 0.0762), reps=1)
@@ -132,6 +172,11 @@ def run(quick: bool = False, default_cell: bool = False) -> dict:
         "d_eps_d_kmp_positive": all(p["d_eps_window_fwd"]["kmp"] > 0 for p in points),
         "rev_equals_fwd_1e-6": all(max(p["rev_fwd_rel_diff"].values()) < 1e-6 for p in points),
         "window_cost_le_4x": out["cost_small"]["ratio_window_fwd3"] <= 4.0}
+    if "seed_mean" in out:
+        sm = out["seed_mean"]["points"]
+        out["checks"]["seed_mean_d_eps_d_kmp_positive"] = all(p["d_eps_mean_kmp"] > 0 for p in sm)
+        out["checks"]["seed_mean_fd_within_5pct"] = all(
+            abs(p["d_eps_mean_kmp"] / p["d_eps_fd_mean_kmp"] - 1) < 0.05 for p in sm)
     write_json("proxies_grad", out, quick=quick)
     return out
 

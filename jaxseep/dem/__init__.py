@@ -68,11 +68,13 @@ from jaxseep.dem._protocols import bracket_seepage_force  # noqa: E402
 __all__ += ["pore_scene", "pore_seepage", "PoreHeldOrSeeped", "bracket_seepage_force"]
 
 # differentiable ε* proxies and gradients through the compression (issue 6)
-from jaxseep.dem._proxies import (GradResult, ProxyConfig, ProxyResult, ProxySetup,  # noqa: E402
-                                  eps_proxy, eps_proxy_grad, leak_proxy, margin_ratio,
+from jaxseep.dem._proxies import (GradResult, MeanGradResult, ProxyConfig,  # noqa: E402
+                                  ProxyResult, ProxySetup, eps_proxy, eps_proxy_grad,
+                                  eps_proxy_grad_mean, leak_proxy, margin_ratio,
                                   probe_max_seepage, proxy_setup, run_ensemble, run_proxies,
                                   seepage_indicator)
 
-__all__ += ["ProxyConfig", "ProxySetup", "ProxyResult", "GradResult", "proxy_setup",
-            "run_proxies", "eps_proxy", "eps_proxy_grad", "run_ensemble", "seepage_indicator",
+__all__ += ["ProxyConfig", "ProxySetup", "ProxyResult", "GradResult", "MeanGradResult",
+            "proxy_setup", "run_proxies", "eps_proxy", "eps_proxy_grad", "eps_proxy_grad_mean",
+            "run_ensemble", "seepage_indicator",
             "margin_ratio", "leak_proxy", "probe_max_seepage"]

@@ -157,24 +157,24 @@ def contact_forces(scene, params, state, nbrs, vel=None):
 
 
 def _bond_forces_bonded(scene, params, state):
-    """:func:`bond_forces` on the ``n_bonded`` particles that have bonds (the first rows)."""
+    """:func:`bond_forces` on the ``n_bonded`` particles that have bonds (the first rows).
+
+    Computed slot-major, ``(B, n_bonded)``, as the contacts are (the same inverse square root
+    and row sums), so that the whole term is one vectorised loop on XLA:CPU."""
     n = state.radius.shape[0]
     nb = state.bond_partner.shape[0]
-    partner = state.bond_partner
-    valid = partner < n
-    j = jnp.minimum(partner, n - 1)
-    dx = tuple(p[j] - p[:nb, None] for p in state.pos)
+    partner = state.bond_partner.T
+    j = jnp.where(partner < n, partner, 0)
+    dx = tuple(_gather(p, j) - p[None, :nb] for p in state.pos)
     d2 = sum(d * d for d in dx)
-    valid = valid & (d2 > 0)
-    dist = jnp.sqrt(jnp.where(valid, d2, 1.0))
-    a_mm = 0.5 * (dist - state.bond_rest)
+    valid = (partner < n) & (d2 > 1e-36) & state.alive[None, :nb] & _gather(state.alive, j)
+    inv_dist = _inv_sqrt(jnp.where(valid, d2, 1.0))
+    a_mm = 0.5 * (d2 * inv_dist - state.bond_rest.T)
     if not scene.bond_compression:
-        a_mm = jnp.maximum(a_mm, 0.0)
-    rm = 0.5 * (state.radius[:nb, None] + state.radius[j])
-    pull = jnp.where(valid, tensile_force(params.kmm, rm, a_mm), 0.0)
-    pull = jnp.where(state.alive[:nb, None] & state.alive[j], pull, 0.0)
-    coef = pull / dist  # force on i = +F n
-    return tuple(jnp.sum(coef * d, axis=1) for d in dx)
+        a_mm = jnp.where(a_mm > 0, a_mm, 0.0)
+    rm = 0.5 * (state.radius[None, :nb] + _gather(state.radius, j))
+    coef = jnp.where(valid, tensile_force(params.kmm, rm, a_mm) * inv_dist, 0.0)  # on i: +F n
+    return tuple(_slot_dot(coef, d) for d in dx)
 
 
 def bond_forces(scene, params, state):

@@ -196,31 +196,39 @@ def _cell_ids(spec: NeighborSpec, pos):
     return coords, cid
 
 
-def _compact(cand, accept, capacity: int, max_selects: int = 2048):
+def _compact(cand, accept, capacity: int):
     """The accepted candidates of each column of ``cand`` (M, N), in candidate order, in the
     first rows of a (capacity, N) table (``N`` elsewhere), and the accepted count per column.
 
-    Small tables (``M * capacity <= max_selects``): a chain of selects, candidate m going to
-    slot ``count`` (one vectorised loop on XLA:CPU). Larger ones: the running count as a
-    product with a triangular matrix and one scatter.
+    Each column's acceptance is packed into ``ceil(M / 32)`` bit words (one chain of shifts and
+    ors, so the producer of ``accept`` is evaluated once per candidate); slot ``k`` then takes
+    the lowest set bit of the first non-empty word (its index is the population count of the
+    bits below it) and clears it. The cost is ``O(M + capacity ceil(M / 32))`` integer
+    operations per column, all elementwise: no scatter, no sort, no reduction.
     """
     m_total, n = cand.shape
-    if m_total * capacity <= max_selects:
-        count = jnp.zeros((n,), jnp.int32)
-        rows = [jnp.full((n,), n, jnp.int32) for _ in range(capacity)]
-        for m in range(m_total):
-            for k in range(min(capacity, m + 1)):
-                rows[k] = jnp.where(accept[m] & (count == k), cand[m], rows[k])
-            count = count + accept[m]
-        return jnp.stack(rows, axis=0), count
-    # running count along each column (exact in float32 for counts < 2^24)
-    upper = jnp.triu(jnp.ones((m_total, m_total), jnp.float32))
-    slot = jnp.dot(accept.T.astype(jnp.float32), upper).astype(jnp.int32).T - 1
-    slot = jnp.where(accept & (slot < capacity), slot, capacity)  # slot K: dropped
-    cols = jnp.broadcast_to(jnp.arange(n)[None, :], slot.shape)
-    rows = jnp.full((capacity, n), n, jnp.int32).at[slot, cols].set(
-        cand.astype(jnp.int32), mode="drop", unique_indices=True)
-    return rows, jnp.sum(accept, axis=0).astype(jnp.int32)
+    words = []
+    for start in range(0, m_total, 32):
+        bits = jnp.zeros((n,), jnp.uint32)
+        for m in range(start, min(start + 32, m_total)):
+            bits = bits | (accept[m].astype(jnp.uint32) << (m - start))
+        words.append(bits)
+    count = sum(jax.lax.population_count(w).astype(jnp.int32) for w in words)
+    picks = []
+    for _ in range(capacity):
+        pick = jnp.full((n,), m_total, jnp.int32)  # m_total: the row has no more candidates
+        taken = jnp.zeros((n,), bool)
+        for w, bits in enumerate(words):
+            low = bits & (jnp.uint32(0) - bits)  # the lowest set bit
+            here = (bits != 0) & ~taken
+            below = jax.lax.population_count(low - jnp.uint32(1)).astype(jnp.int32)
+            pick = jnp.where(here, 32 * w + below, pick)
+            words[w] = jnp.where(here, bits ^ low, bits)
+            taken = taken | here
+        picks.append(pick)
+    picks = jnp.stack(picks, axis=0)
+    rows = jnp.take_along_axis(cand, jnp.minimum(picks, m_total - 1), axis=0)
+    return jnp.where(picks < m_total, rows, n).astype(jnp.int32), count
 
 
 def build(spec: NeighborSpec, state) -> NeighborList:
@@ -232,8 +240,8 @@ def build(spec: NeighborSpec, state) -> NeighborList:
     particles are sorted by cell; a particle's rank in its cell is counted from the sorted ids
     (equal ids are contiguous); one scatter of N entries fills the slot-major cell table; the
     ``3^dim C`` candidates of every particle are tested at once; and the accepted ones are
-    compacted into the first slots of their row by a chain of selects (candidate order, so
-    a row's order does not depend on the capacity).
+    compacted into the first slots of their row through bit words (:func:`_compact`; candidate
+    order, so a row's order does not depend on the capacity).
     """
     pos, radius, alive = state.pos, state.radius, state.alive
     n = radius.shape[0]

@@ -753,6 +753,58 @@ def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"),
                       clipped=tuple(clipped), wall_time_s=_time.perf_counter() - t0, result=res)
 
 
+@dataclasses.dataclass(frozen=True)
+class MeanGradResult:
+    """:func:`eps_proxy_grad_mean`: the event-time proxy and its derivatives averaged over the
+    members (e.g. seeds of one cell recipe) whose proxy crossed: ``eps_proxy``, ``d_eps_proxy``
+    (dict name -> mean derivative) and ``d_eps_proxy_sem`` (its standard error of the mean,
+    NaN for one member); ``n_crossed`` of ``len(members)`` (the :class:`GradResult` of each,
+    in order) entered the means."""
+
+    eps_proxy: float
+    d_eps_proxy: Dict[str, float]
+    d_eps_proxy_sem: Dict[str, float]
+    n_crossed: int
+    members: tuple
+
+    def as_dict(self) -> dict:
+        return {"eps_proxy_mean": self.eps_proxy, "d_eps_proxy_mean": self.d_eps_proxy,
+                "d_eps_proxy_sem": self.d_eps_proxy_sem, "n_crossed": self.n_crossed,
+                "n_members": len(self.members),
+                "members": [{"eps_proxy": m.eps_proxy, "d_eps_proxy": m.d_eps_proxy}
+                            for m in self.members]}
+
+
+def eps_proxy_grad_mean(setups: Sequence[ProxySetup], wrt: Sequence[str] = ("kmp", "kmm", "rm"),
+                        **kw) -> MeanGradResult:
+    """The derivatives of the mean event-time proxy over an ensemble of cells (``setups``, e.g.
+    one recipe's seeds at one parameter point), with their standard errors.
+
+    The ``ε*`` of one packing is a rough function of the parameters: its derivative is that of
+    the particular contacts that open the first gap, and its sign may go against the trend of
+    ``ε*`` over the recipe (measured in ``benchmarks/proxies_grad.py``). The mean over packings
+    is the quantity a design targets; its derivative is the mean of the members' derivatives
+    (each from :func:`eps_proxy_grad` with ``kw``), members whose proxy never crossed left
+    out. The members run one after another: on CPU that is faster than one batched program
+    (``benchmarks/dem_ensemble.py``)."""
+    setups = list(setups)
+    if not setups:
+        raise ValueError("setups: give at least one member")
+    members = tuple(eps_proxy_grad(s, wrt, **kw) for s in setups)
+    crossed = [m for m in members if math.isfinite(m.eps_proxy)
+               and all(math.isfinite(v) for v in m.d_eps_proxy.values())]
+    if not crossed:
+        raise ValueError("setups: no member's proxy crossed before eps_max (no derivative)")
+    n = len(crossed)
+    mean, sem = {}, {}
+    for name in members[0].d_eps_proxy:
+        v = np.array([m.d_eps_proxy[name] for m in crossed])
+        mean[name] = float(v.mean())
+        sem[name] = float(v.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    return MeanGradResult(eps_proxy=float(np.mean([m.eps_proxy for m in crossed])),
+                          d_eps_proxy=mean, d_eps_proxy_sem=sem, n_crossed=n, members=members)
+
+
 def cli_grad(cell, args) -> dict:
     """The ``--grad`` part of ``jaxseep cell --json``: ``eps_proxy`` and ``d_eps_proxy`` (keyed
     by kmp, kmm, rm; per nN/µm^2 and per µm), the margin proxy, the window and the cost."""

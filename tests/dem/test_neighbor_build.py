@@ -1,4 +1,4 @@
-"""The neighbour build against brute force: both compaction strategies, overflow counts."""
+"""The neighbour build against brute force, its compaction against NumPy, overflow counts."""
 
 import dataclasses
 
@@ -30,11 +30,9 @@ def _brute_rows(state, skin):
     return [set(np.flatnonzero(row)) for row in near]
 
 
-@pytest.mark.parametrize("max_selects", [2048, 0])  # select chain, matmul + scatter
-def test_build_lists_exactly_the_pairs_within_the_cutoff(max_selects, monkeypatch):
+def test_build_lists_exactly_the_pairs_within_the_cutoff():
     state = _packing()
     spec = dem.NeighborSpec.for_state(state)
-    monkeypatch.setattr(_neighbors._compact, "__defaults__", (max_selects,))
     nb = jax.jit(lambda s: _neighbors.build(spec, s))(state)
     idx = np.asarray(nb.idx)
     rows = [set(idx[:, i]) - {i} for i in range(state.n)]
@@ -46,12 +44,10 @@ def test_build_lists_exactly_the_pairs_within_the_cutoff(max_selects, monkeypatc
         assert np.all(idx[k:, i] == i)
 
 
-@pytest.mark.parametrize("max_selects", [2048, 0])
-def test_build_flags_overflow_with_the_counts_a_reallocation_needs(max_selects, monkeypatch):
+def test_build_flags_overflow_with_the_counts_a_reallocation_needs():
     state = _packing(seed=1)
     spec = dem.NeighborSpec.for_state(state)
     small = dataclasses.replace(spec, capacity=2, cell_capacity=1)
-    monkeypatch.setattr(_neighbors._compact, "__defaults__", (max_selects,))
     nb = jax.jit(lambda s: _neighbors.build(small, s))(state)
     full = jax.jit(lambda s: _neighbors.build(spec, s))(state)
     assert bool(nb.overflow)
@@ -60,3 +56,21 @@ def test_build_flags_overflow_with_the_counts_a_reallocation_needs(max_selects, 
     assert int(nb.max_cell) == min(int(full.max_cell), 2 * small.cell_capacity + 1)
     grown = small.grown(int(nb.max_count), int(nb.max_cell))
     assert grown.cell_capacity > small.cell_capacity and grown.capacity > small.capacity
+
+
+@pytest.mark.parametrize("m_total, capacity", [(5, 3), (32, 8), (36, 8), (70, 12), (108, 40)])
+def test_compact_keeps_the_accepted_candidates_in_order_and_counts_them(m_total, capacity):
+    # word boundaries (32, 64), rows fuller than the capacity and empty rows are all exercised
+    n = 200
+    rng = np.random.default_rng(m_total)
+    cand = rng.integers(0, n, (m_total, n)).astype(np.int32)
+    density = rng.choice([0.0, 0.1, 0.5, 1.0], size=n)
+    accept = rng.random((m_total, n)) < density[None, :]
+    rows, count = jax.jit(lambda c, a: _neighbors._compact(c, a, capacity))(cand, accept)
+    rows, count = np.asarray(rows), np.asarray(count)
+    for i in range(n):
+        kept = cand[accept[:, i], i]
+        assert count[i] == len(kept)
+        k = min(len(kept), capacity)
+        np.testing.assert_array_equal(rows[:k, i], kept[:k])
+        assert np.all(rows[k:, i] == n)

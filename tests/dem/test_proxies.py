@@ -131,6 +131,19 @@ def test_clip_and_inputs(setup, fwd):
     assert dataclasses.is_dataclass(fwd)
 
 
+def test_seed_mean_gradient_is_the_mean_of_the_members_with_its_standard_error(cell, setup, fwd):
+    other = P.proxy_setup(cell, 1.03 * RATIO, **KW)
+    g = P.eps_proxy_grad_mean([setup, other], window=2)
+    assert g.n_crossed == 2 and len(g.members) == 2
+    assert g.members[0].d_eps_proxy == pytest.approx(fwd.d_eps_proxy, rel=1e-12)
+    a, b = (m.d_eps_proxy["kmp"] for m in g.members)
+    assert g.d_eps_proxy["kmp"] == pytest.approx(0.5 * (a + b), rel=1e-12)
+    assert g.d_eps_proxy_sem["kmp"] == pytest.approx(0.5 * abs(a - b), rel=1e-12)
+    assert g.as_dict()["n_members"] == 2
+    with pytest.raises(ValueError, match="setups"):
+        P.eps_proxy_grad_mean([])
+
+
 def test_cli_grad_json(capsys, fwd):
     import json
 
