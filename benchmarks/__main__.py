@@ -21,6 +21,7 @@ SUITES = (
     "dem_accuracy_cost",
     "dem_speed",
     "dem_scaling",
+    "dem_kernels",
     "dem_ensemble",
 )
 
