@@ -782,8 +782,7 @@ def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None
 
 
 def _grow_spec(scene, nbrs):
-    spec = scene.neighbors.grown(int(np.max(np.asarray(nbrs.max_count))),
-                                 int(np.max(np.asarray(nbrs.max_cell))))
+    spec = scene.neighbors.grown_for(nbrs)
     return scene.replace(neighbors=spec)
 
 

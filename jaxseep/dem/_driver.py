@@ -154,8 +154,7 @@ def _allocate(scene, params, state, batched, max_reallocations):
 
 
 def _grow(scene, nbrs):
-    spec = scene.neighbors.grown(int(np.max(np.asarray(nbrs.max_count))),
-                                 int(np.max(np.asarray(nbrs.max_cell))))
+    spec = scene.neighbors.grown_for(nbrs)
     return scene.replace(neighbors=spec)
 
 

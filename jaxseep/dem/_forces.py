@@ -70,6 +70,20 @@ def _slot_dot(a, b, max_unrolled: int = 64):
     return total
 
 
+def _slot_sum(a, max_unrolled: int = 64):
+    """``sum_k a[k]`` over the slot axis of a slot-major ``(K, N)`` array (a chain of rows, as
+    :func:`_slot_dot`)."""
+    k = a.shape[0]
+    if k == 0:
+        return jnp.zeros(a.shape[1:], a.dtype)
+    if k > max_unrolled:
+        return jnp.sum(a, axis=0)
+    total = a[0]
+    for row in range(1, k):
+        total = total + a[row]
+    return total
+
+
 @jax.custom_jvp
 def _inv_sqrt(x):
     """``1/sqrt(x)`` elementwise for ``1e-300 <= x <= 1e300`` (relative error <= 4.5e-16, 2 ulp;
@@ -100,26 +114,27 @@ def _inv_sqrt_jvp(primals, tangents):
     return y, -0.5 * y * y * y * dx
 
 
-def _pairs(scene, state, nbrs):
-    """Pair geometry over the slot-major neighbour table (K, N): neighbour index ``j``,
-    separation per axis ``x_j - x_i``, distance and its inverse, overlap ``r_i + r_j - d``
-    (negative in empty slots and for inactive particles), effective radius and pair kind
-    ``t_i + t_j``.
+def _pairs(scene, state, nbrs, half: bool = False):
+    """Pair geometry over the slot-major neighbour table (K, N) (``half``: the half table
+    (H, N), each pair once): neighbour index ``j``, separation per axis ``x_j - x_i``, distance
+    and its inverse, overlap ``r_i + r_j - d`` (negative in empty slots and for inactive
+    particles), effective radius and pair kind ``t_i + t_j``.
 
     Scenes with a neighbour list and without growth take ``r_i + r_j``, ``Reff`` and the kind
     from the table (stored at its build: two gathers fewer per pair and step); tiny all-pairs
     scenes and growing scenes gather radii, types and the alive mask every step.
     """
-    j = nbrs.idx
+    if half:
+        j, rsum, reff, kind = nbrs.half_idx, nbrs.half_rsum, nbrs.half_reff, nbrs.half_kind
+    else:
+        j, rsum, reff, kind = nbrs.idx, nbrs.rsum, nbrs.reff, nbrs.kind
     dx = tuple(_gather(p, j) - p[None, :] for p in state.pos)
     d2 = sum(d * d for d in dx)
     # centres closer than 1e-18 µm count as coincident: no direction (dx ~ 0), no force, full
     # overlap. (A where, not a clip: min/max stop XLA:CPU from vectorising the loop.)
     inv_dist = _inv_sqrt(jnp.where(d2 > 1e-36, d2, 1.0))
     dist = d2 * inv_dist
-    if scene.neighbors is not None and not scene.growth:
-        rsum, reff, kind = nbrs.rsum, nbrs.reff, nbrs.kind
-    else:
+    if scene.neighbors is None or scene.growth:
         n = state.radius.shape[0]
         ri, rj = state.radius[None, :], _gather(state.radius, j)
         live = (j != jnp.arange(n)[None, :]) & state.alive[None, :] & _gather(state.alive, j)
@@ -128,6 +143,10 @@ def _pairs(scene, state, nbrs):
         kind = state.ptype[None, :] + _gather(state.ptype, j)
     overlap = rsum - dist
     return j, dx, dist, inv_dist, overlap, reff, kind
+
+
+def _uses_half(scene) -> bool:
+    return scene.neighbors is not None and scene.neighbors.half_capacity > 0
 
 
 def _kind_stiffness(params, kind):
@@ -145,7 +164,8 @@ def contact_forces(scene, params, state, nbrs, vel=None):
     while in contact, where ``v_n = (v_j - v_i) . n`` (it resists approach and separation).
     ``vel`` defaults to ``state.vel``. Inactive particles feel and exert nothing.
     """
-    j, dx, dist, inv_dist, overlap, reff, kind = _pairs(scene, state, nbrs)
+    half = _uses_half(scene)
+    j, dx, dist, inv_dist, overlap, reff, kind = _pairs(scene, state, nbrs, half)
     k = _kind_stiffness(params, kind)
     magnitude = scene.law.force(k, reff, overlap)  # > 0: repulsion; 0 for overlap <= 0
     coef = -magnitude * inv_dist  # force on i = -F n = -F dx / d
@@ -153,7 +173,16 @@ def contact_forces(scene, params, state, nbrs, vel=None):
         vel = state.vel if vel is None else vel
         vn = sum((_gather(v, j) - v[None, :]) * d for v, d in zip(vel, dx)) * inv_dist
         coef = coef + jnp.where(overlap > 0, params.dashpot * vn * inv_dist, 0.0)
-    return tuple(_slot_dot(coef, d) for d in dx)
+    if not half:
+        return tuple(_slot_dot(coef, d) for d in dx)
+    # each pair once: the owner's force summed along its row, the partner's reaction gathered
+    # from the owner's slot (rev_flat; empty slots point past the end and read 0)
+    out = []
+    for d in dx:
+        pair = coef * d
+        reaction = jnp.take(pair.reshape(-1), nbrs.rev_flat, mode="fill", fill_value=0.0)
+        out.append(_slot_sum(pair) - _slot_sum(reaction))
+    return tuple(out)
 
 
 def _bond_forces_bonded(scene, params, state):

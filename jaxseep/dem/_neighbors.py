@@ -38,7 +38,9 @@ class NeighborSpec:
     """Static description of a neighbour list (hashable).
 
     ``skin`` [µm]; ``capacity`` K (slots per particle); ``cell_capacity`` (particles per cell);
-    ``cell_size`` [µm], ``origin`` [µm] and ``shape`` (cells per axis) of the grid.
+    ``cell_size`` [µm], ``origin`` [µm] and ``shape`` (cells per axis) of the grid;
+    ``half_capacity`` H: slots of the half tables (each pair once, see :class:`NeighborList`),
+    0 for none (contacts then use the full table).
     """
 
     skin: float
@@ -47,6 +49,7 @@ class NeighborSpec:
     cell_size: float
     origin: Tuple[float, ...]
     shape: Tuple[int, ...]
+    half_capacity: int = 0
 
     def __post_init__(self):
         if not (self.skin > 0):
@@ -60,7 +63,7 @@ class NeighborSpec:
     def n_cells(self) -> int:
         return int(np.prod(self.shape))
 
-    def grown(self, max_count: int, max_cell: int) -> "NeighborSpec":
+    def grown(self, max_count: int, max_cell: int, max_half: int = 0) -> "NeighborSpec":
         """A spec large enough for the recorded counts, with head room (x1.25)."""
         capacity = self.capacity
         if max_count > capacity:
@@ -68,15 +71,27 @@ class NeighborSpec:
         cell_capacity = self.cell_capacity
         if max_cell > cell_capacity:
             cell_capacity = max(int(math.ceil(1.25 * max_cell)), cell_capacity + 1)
-        return dataclasses.replace(self, capacity=capacity, cell_capacity=cell_capacity)
+        half = self.half_capacity
+        if half and max_half > half:
+            half = max(int(math.ceil(1.25 * max_half)), half + 1)
+        return dataclasses.replace(self, capacity=capacity, cell_capacity=cell_capacity,
+                                   half_capacity=half)
+
+    def grown_for(self, counts) -> "NeighborSpec":
+        """:meth:`grown` for the counts recorded by ``counts`` (a :class:`NeighborList`, or any
+        object with ``max_count``, ``max_cell`` and ``max_half``; batched arrays are reduced)."""
+        return self.grown(*(int(np.max(np.asarray(getattr(counts, f))))
+                            for f in ("max_count", "max_cell", "max_half")))
 
     @classmethod
     def for_state(cls, state, *, skin: Optional[float] = None, margin: Optional[float] = None,
                   capacity: Optional[int] = None, cell_capacity: Optional[int] = None,
+                  half_capacity: Optional[int] = None,
                   headroom: float = 1.25) -> "NeighborSpec":
         """A spec sized for ``state`` (concrete values): grid around the particles with a margin
         (default: a quarter of the extent plus one cell), capacities measured on ``state``
-        times ``headroom`` unless given. Cells are sized for ``radius_target`` (growth)."""
+        times ``headroom`` unless given (``half_capacity=0``: no half tables). Cells are sized
+        for ``radius_target`` (growth)."""
         r_max = float(jnp.max(jnp.maximum(state.radius, state.radius_target)))
         skin = 0.3 * r_max if skin is None else float(skin)
         cell_size = 2.0 * r_max + skin
@@ -96,27 +111,38 @@ class NeighborSpec:
             cid = cid + np.clip(np.floor((p - l) / cell_size).astype(np.int64), 0, s - 1) * stride
             stride *= s
         max_cell = int(np.bincount(np.asarray(cid)[alive]).max()) if alive.any() else 1
-        max_count = _max_neighbor_count(pos, np.asarray(state.radius), alive, skin)
+        max_count, max_half = _max_neighbor_count(pos, np.asarray(state.radius), alive, skin)
         if cell_capacity is None:
             cell_capacity = max(2, int(math.ceil(headroom * max_cell)))
         if capacity is None:
             capacity = max(2, int(math.ceil(headroom * max_count)))
+        if half_capacity is None:
+            half_capacity = min(int(capacity), max(2, int(math.ceil(headroom * max_half))))
         return cls(skin=skin, capacity=int(capacity), cell_capacity=int(cell_capacity),
-                   cell_size=cell_size, origin=tuple(float(x) for x in lo), shape=shape)
+                   cell_size=cell_size, origin=tuple(float(x) for x in lo), shape=shape,
+                   half_capacity=int(half_capacity))
 
 
 def _max_neighbor_count(pos, radius, alive, skin, block=512):
-    """Largest number of partners within ``r_i + r_j + skin`` (NumPy, blocks of rows)."""
+    """Largest number of partners within ``r_i + r_j + skin``, and the largest number of them
+    on either side of a particle along axis 0 (:func:`_owner`; NumPy, blocks of rows)."""
     pos = np.stack([np.asarray(p) for p in pos], axis=1)[alive]
     radius = radius[alive]
     n = len(radius)
-    best = 0
+    best = half = 0
     for start in range(0, n, block):
         d2 = ((pos[start:start + block, None, :] - pos[None, :, :]) ** 2).sum(-1)
         cut = radius[start:start + block, None] + radius[None, :] + skin
         near = d2 < cut * cut
-        best = max(best, int(near.sum(axis=1).max()) - 1)  # minus the particle itself
-    return max(best, 1)
+        rows = np.arange(start, min(start + block, n))
+        near[np.arange(len(rows)), rows] = False
+        best = max(best, int(near.sum(axis=1).max()))
+        x = pos[:, 0]
+        ahead = (x[None, :] > x[rows, None]) | ((x[None, :] == x[rows, None]) &
+                                                 (np.arange(n)[None, :] > rows[:, None]))
+        half = max(half, int((near & ahead).sum(axis=1).max()),
+                   int((near & ~ahead).sum(axis=1).max()))
+    return max(best, 1), max(half, 1)
 
 
 @jax.tree_util.register_dataclass
@@ -134,9 +160,17 @@ class NeighborList:
       use these instead of gathering radii and types every step.
     - ``ref_pos`` / ``ref_radius`` / ``ref_alive``: positions, radii and activity at the last
       build (a particle activated since, e.g. by division, makes the table stale).
+    - Half tables (``NeighborSpec.half_capacity`` H > 0; shape (0, N) otherwise): each pair once,
+      in the row of its *owner*, the particle with the smaller coordinate along axis 0 at the
+      build (ties: the smaller index; :func:`_owner`). ``half_idx``, ``half_rsum``,
+      ``half_reff``, ``half_kind`` (H, N) as above; ``rev_flat`` (H, N) int32: for particle
+      ``j``, the flat positions ``k N + i`` in the (H, N) half tables of the pairs owned by its
+      partners ``i`` (``H N`` in empty slots). Contacts are computed once per pair on the half
+      table and the reactions gathered through ``rev_flat``: no scatter.
     - ``max_count`` / ``max_cell``: largest row and cell occupancy seen (int32, sticky; cells are
       counted up to ``2 cell_capacity + 1``, enough for a reallocation to grow past an
-      overflow); ``overflow``: a build lost pairs (sticky); ``builds``: number of builds.
+      overflow); ``max_half``: largest half-table row (owned or reverse); ``overflow``: a build
+      lost pairs (sticky); ``builds``: number of builds.
     """
 
     idx: jax.Array
@@ -150,6 +184,12 @@ class NeighborList:
     max_cell: jax.Array
     overflow: jax.Array
     builds: jax.Array
+    half_idx: jax.Array
+    half_rsum: jax.Array
+    half_reff: jax.Array
+    half_kind: jax.Array
+    rev_flat: jax.Array
+    max_half: jax.Array
 
 
 def _slot_data(idx, state):
@@ -179,7 +219,50 @@ def all_pairs(state) -> NeighborList:
     return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(state.pos),
                         ref_radius=state.radius, ref_alive=state.alive,
                         max_count=jnp.asarray(n - 1, jnp.int32),
-                        max_cell=zero, overflow=jnp.zeros((), bool), builds=zero)
+                        max_cell=zero, overflow=jnp.zeros((), bool), builds=zero,
+                        **_no_half(state))
+
+
+def _no_half(state):
+    n = state.radius.shape[0]
+    empty_i = jnp.zeros((0, n), jnp.int32)
+    empty_f = jnp.zeros((0, n), state.radius.dtype)
+    return dict(half_idx=empty_i, half_rsum=empty_f, half_reff=empty_f, half_kind=empty_i,
+                rev_flat=empty_i, max_half=jnp.zeros((), jnp.int32))
+
+
+def _owner(pos, idx):
+    """Whether particle ``i`` owns each pair ``(i, idx[k, i])`` of a slot-major table: it has
+    the smaller coordinate along axis 0 (ties: the smaller index). Exactly one of the two
+    particles of a pair owns it; along one axis, a particle's neighbours split about evenly
+    between the two sides (a hex packing: 3 and 3), so the half tables are about half as
+    wide as the full one."""
+    n = idx.shape[1]
+    own = jnp.arange(n, dtype=jnp.int32)[None, :]
+    x = pos[0]
+    xj = x[idx.astype(jnp.uint32)]
+    return (idx != own) & ((xj > x[None, :]) | ((xj == x[None, :]) & (idx > own)))
+
+
+def _half_tables(spec: NeighborSpec, state, idx):
+    """The half tables of the full table ``idx`` (K, N) (empty slots: own index)."""
+    n = idx.shape[1]
+    H = spec.half_capacity
+    owned = _owner(state.pos, idx)
+    lower = (idx != jnp.arange(n, dtype=jnp.int32)[None, :]) & ~owned
+    half_rows, n_owned = _compact(idx, owned, H)
+    rev_src, n_lower = _compact(idx, lower, H)
+    half_idx, half_rsum, half_reff, half_kind = _slot_data(half_rows, state)
+    # the slot of j in the half row of its owner i: the one k with half_idx[k, i] == j
+    j = jnp.arange(n, dtype=jnp.int32)[None, :]
+    src = jnp.minimum(rev_src, n - 1).astype(jnp.uint32)
+    slot = jnp.zeros(rev_src.shape, jnp.int32)
+    for k in range(1, H):
+        slot = slot + k * (half_idx[k][src] == j)
+    rev_flat = jnp.where(rev_src < n, slot * n + rev_src, H * n).astype(jnp.int32)
+    max_half = jnp.maximum(jnp.max(n_owned), jnp.max(n_lower)).astype(jnp.int32)
+    return dict(half_idx=half_idx, half_rsum=half_rsum, half_reff=half_reff,
+                half_kind=half_kind, rev_flat=rev_flat, max_half=max_half)
 
 
 def _cell_ids(spec: NeighborSpec, pos):
@@ -293,10 +376,13 @@ def build(spec: NeighborSpec, state) -> NeighborList:
     max_count = jnp.max(row_count).astype(jnp.int32)
     idx, rsum, reff, kind = _slot_data(rows, state)
     overflow = (max_count > K) | (max_cell > C)
+    half = _half_tables(spec, state, idx) if spec.half_capacity else _no_half(state)
+    if spec.half_capacity:
+        overflow = overflow | (half["max_half"] > spec.half_capacity)
     return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(pos),
                         ref_radius=radius, ref_alive=alive, max_count=max_count,
                         max_cell=max_cell, overflow=overflow,
-                        builds=jnp.ones((), jnp.int32))
+                        builds=jnp.ones((), jnp.int32), **half)
 
 
 def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
@@ -326,6 +412,7 @@ def rebuild(spec: NeighborSpec, nbrs: NeighborList, state) -> NeighborList:
     return dataclasses.replace(
         new, max_count=jnp.maximum(new.max_count, nbrs.max_count),
         max_cell=jnp.maximum(new.max_cell, nbrs.max_cell),
+        max_half=jnp.maximum(new.max_half, nbrs.max_half),
         overflow=new.overflow | nbrs.overflow, builds=nbrs.builds + 1)
 
 

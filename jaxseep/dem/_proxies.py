@@ -295,7 +295,8 @@ class ProxyResult:
     - ``seeped_before``: an exact seepage (or ``g <= 0``) during the relaxation.
     - ``margin_max``: the largest smooth force ratio seen; ``indicator_min``: the smallest ``g``.
     - ``flags``: engine flags (``FLAG_OVERFLOW``: rerun with larger neighbour capacities);
-      ``intervals``: compression intervals run; ``max_count``, ``max_cell``: neighbour counts.
+      ``intervals``: compression intervals run; ``max_count``, ``max_cell``, ``max_half``:
+      neighbour counts.
     - ``trace``: per interval of the compression, ``eps``, ``indicator``, ``margin``, ``leak``,
       ``exact`` (arrays ``(n_intervals,)``; zero in skipped chunks, see ``ran``).
     """
@@ -310,6 +311,7 @@ class ProxyResult:
     intervals: jax.Array
     max_count: jax.Array
     max_cell: jax.Array
+    max_half: jax.Array
     trace: dict
 
 
@@ -496,7 +498,7 @@ def _result(c, trace):
     return ProxyResult(eps_event=c["eps_e"], eps_margin=c["eps_m"], eps_exact=c["eps_x"],
                        seeped_before=c["before"], margin_max=c["mmax"], indicator_min=c["gmin"],
                        flags=c["flags"], intervals=c["count"], max_count=nb.max_count,
-                       max_cell=nb.max_cell, trace=trace)
+                       max_cell=nb.max_cell, max_half=nb.max_half, trace=trace)
 
 
 def _run_full(static, params0, state0, theta, hi):
@@ -524,6 +526,7 @@ def _run_window(static, params0, state0, carry, theta, lo):
     nb = build_neighbors(static.scene.neighbors, st)
     nb = dataclasses.replace(nb, max_count=jnp.maximum(nb.max_count, carry["nbrs"].max_count),
                              max_cell=jnp.maximum(nb.max_cell, carry["nbrs"].max_cell),
+                             max_half=jnp.maximum(nb.max_half, carry["nbrs"].max_half),
                              overflow=nb.overflow | carry["nbrs"].overflow)
     c = dict(carry, params=params, state=st, nbrs=nb)
     c, trace = _chunks(static, c, fmax, lo, static.n_chunks)
@@ -573,8 +576,7 @@ def _compiled(static, kind, names, windowed):
 
 
 def _grow(setup: ProxySetup, res) -> ProxySetup:
-    spec = setup.scene.neighbors.grown(int(np.max(np.asarray(res.max_count))),
-                                       int(np.max(np.asarray(res.max_cell))))
+    spec = setup.scene.neighbors.grown_for(res)
     return dataclasses.replace(setup, scene=setup.scene.replace(neighbors=spec))
 
 
@@ -882,8 +884,7 @@ def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
         flags = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(res.flags))))
         if not flags & FLAG_OVERFLOW:
             break
-        spec = static.scene.neighbors.grown(int(np.max(np.asarray(res.max_count))),
-                                            int(np.max(np.asarray(res.max_cell))))
+        spec = static.scene.neighbors.grown_for(res)
         static = dataclasses.replace(static, scene=static.scene.replace(neighbors=spec))
     else:
         raise RuntimeError("ensemble: the neighbour list kept overflowing")

@@ -74,3 +74,40 @@ def test_compact_keeps_the_accepted_candidates_in_order_and_counts_them(m_total,
         k = min(len(kept), capacity)
         np.testing.assert_array_equal(rows[:k, i], kept[:k])
         assert np.all(rows[k:, i] == n)
+
+
+def test_half_tables_hold_each_pair_once_and_point_back_at_it():
+    state = _packing(seed=2)
+    spec = dem.NeighborSpec.for_state(state)
+    assert 0 < spec.half_capacity < spec.capacity
+    nb = jax.jit(lambda s: _neighbors.build(spec, s))(state)
+    n = state.n
+    half = np.asarray(nb.half_idx)
+    rev = np.asarray(nb.rev_flat)
+    owned = {(i, int(j)) for i in range(n) for j in half[:, i] if j != i}
+    pairs = {(i, j) for i, row in enumerate(_brute_rows(state, spec.skin)) for j in row}
+    assert {tuple(sorted(p)) for p in owned} == {tuple(sorted(p)) for p in pairs}
+    assert len(owned) == len(pairs) // 2  # each pair once
+    for j in range(n):  # every pair owned by a partner i is found at its slot in i's row
+        found = {(int(f) % n, j) for f in rev[:, j] if f < half.size}
+        assert all(half[int(f) // n, int(f) % n] == j for f in rev[:, j] if f < half.size)
+        assert found == {(i, jj) for (i, jj) in owned if jj == j}
+    assert not bool(nb.overflow) and int(nb.max_half) <= spec.half_capacity
+
+
+def test_half_table_forces_equal_full_table_forces_and_overflow_grows_it():
+    state = _packing(seed=3)
+    state = state.replace(vel=tuple(jnp.asarray(np.random.default_rng(0).normal(size=state.n))
+                                    for _ in range(2)))
+    scene = dem.make_scene(state, law="hertz", dashpot=True)
+    full = scene.replace(neighbors=dataclasses.replace(scene.neighbors, half_capacity=0))
+    params = dem.Params(dashpot=0.3)
+    f_half = dem.total_force(scene, params, state, _neighbors.build(scene.neighbors, state))
+    f_full = dem.total_force(full, params, state, _neighbors.build(full.neighbors, state))
+    scale = max(float(np.max(np.abs(f))) for f in f_full)
+    for a, b in zip(f_half, f_full):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-13 * scale)
+    small = dataclasses.replace(scene.neighbors, half_capacity=1)
+    nb = _neighbors.build(small, state)
+    assert bool(nb.overflow) and int(nb.max_half) > 1
+    assert small.grown_for(nb).half_capacity >= int(nb.max_half)
