@@ -77,7 +77,7 @@ def seed_mean(P, config, ratios, seeds, kw):
         fd = []
         for setup, m in zip(setups, g.members):
             if math.isfinite(m.eps_proxy):
-                pt = {k: m.values[k] for k in ("kmp", "kmm", "rm")}
+                pt = {"kmp": m.values["kmp"]}
                 fd.append(_fd(P, setup, pt, "kmp", 1e-7, m.values["cut"]))
         exact = [compress(c, ratio, **kw).eps_star for c in cells]
         rows.append({"kmp_ratio": ratio, "kmp": g.members[0].values["kmp"],

@@ -277,6 +277,10 @@ def total_force(scene, params, state, nbrs, vel=None):
         # with the contact sum stops XLA:CPU from vectorising it)
         forces = [f.at[:b.shape[0]].add(b)
                   for f, b in zip(forces, _bond_forces_bonded(scene, params, state))]
+    else:  # the same kind of in-place update (one element, by an exact zero): without it
+        # XLA:CPU fuses the whole pair computation into each axis's sum, once per axis, and a
+        # scene without bonds ran 4x slower (benchmarks/dem_kernels.py, force_no_bonds)
+        forces = [f.at[:1].add(0.0 * params.dt) for f in forces]
     axial = None
     if scene.wall:
         axial = wall_force(scene, params, state)
