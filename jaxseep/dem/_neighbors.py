@@ -279,37 +279,47 @@ def _cell_ids(spec: NeighborSpec, pos):
     return coords, cid
 
 
+_WORD_BITS = 24  # sums of distinct powers of two below 2^24 are exact in float32
+
+
 def _compact(cand, accept, capacity: int):
     """The accepted candidates of each column of ``cand`` (M, N), in candidate order, in the
     first rows of a (capacity, N) table (``N`` elsewhere), and the accepted count per column.
 
-    Each column's acceptance is packed into ``ceil(M / 32)`` bit words (one chain of shifts and
-    ors, so the producer of ``accept`` is evaluated once per candidate); slot ``k`` then takes
-    the lowest set bit of the first non-empty word (its index is the population count of the
-    bits below it) and clears it. The cost is ``O(M + capacity ceil(M / 32))`` integer
-    operations per column, all elementwise: no scatter, no sort, no reduction.
+    Each column's acceptance is packed into ``ceil(M / 24)`` bit words by one small matrix
+    product with powers of two (exact in float32; on XLA:CPU a product is a kernel of its own,
+    so the words are computed once, where a chain of shifts fused into its consumer was
+    re-evaluated for every slot). Slot ``k`` then holds the ``(k+1)``-th set bit: its word from
+    the running population counts, its position by a binary search on the population count of
+    the bits below it. All of it elementwise over ``(capacity, N)``: no scatter, no sort.
     """
     m_total, n = cand.shape
-    words = []
-    for start in range(0, m_total, 32):
-        bits = jnp.zeros((n,), jnp.uint32)
-        for m in range(start, min(start + 32, m_total)):
-            bits = bits | (accept[m].astype(jnp.uint32) << (m - start))
-        words.append(bits)
-    count = sum(jax.lax.population_count(w).astype(jnp.int32) for w in words)
-    picks = []
-    for _ in range(capacity):
-        pick = jnp.full((n,), m_total, jnp.int32)  # m_total: the row has no more candidates
-        taken = jnp.zeros((n,), bool)
-        for w, bits in enumerate(words):
-            low = bits & (jnp.uint32(0) - bits)  # the lowest set bit
-            here = (bits != 0) & ~taken
-            below = jax.lax.population_count(low - jnp.uint32(1)).astype(jnp.int32)
-            pick = jnp.where(here, 32 * w + below, pick)
-            words[w] = jnp.where(here, bits ^ low, bits)
-            taken = taken | here
-        picks.append(pick)
-    picks = jnp.stack(picks, axis=0)
+    n_words = -(-m_total // _WORD_BITS)
+    m = np.arange(m_total)
+    weights = np.zeros((n_words, m_total), np.float32)
+    weights[m // _WORD_BITS, m] = 2.0 ** (m % _WORD_BITS)
+    words = jnp.dot(jnp.asarray(weights), accept.astype(jnp.float32),
+                    precision=jax.lax.Precision.HIGHEST).astype(jnp.uint32)  # (W, N)
+    counts = [jax.lax.population_count(w).astype(jnp.int32) for w in words]
+    count = sum(counts)
+    k = jnp.arange(capacity, dtype=jnp.int32)[:, None]
+    word = jnp.zeros((capacity, n), jnp.uint32)
+    rank = jnp.broadcast_to(k, (capacity, n))  # rank of slot k's bit within its word
+    base = jnp.zeros((capacity, n), jnp.int32)
+    before = jnp.zeros((n,), jnp.int32)
+    for w in range(n_words):
+        here = (k >= before[None, :]) & (k < (before + counts[w])[None, :])
+        word = jnp.where(here, words[w][None, :], word)
+        rank = jnp.where(here, k - before[None, :], rank)
+        base = jnp.where(here, _WORD_BITS * w, base)
+        before = before + counts[w]
+    bit = jnp.zeros((capacity, n), jnp.int32)  # the largest b with rank set bits below b
+    for step in (16, 8, 4, 2, 1):
+        mid = bit + step
+        below = jax.lax.population_count(
+            word & ((jnp.uint32(1) << mid.astype(jnp.uint32)) - jnp.uint32(1)))
+        bit = jnp.where(below.astype(jnp.int32) <= rank, mid, bit)
+    picks = jnp.where(k < count[None, :], base + bit, m_total)
     rows = jnp.take_along_axis(cand, jnp.minimum(picks, m_total - 1), axis=0)
     return jnp.where(picks < m_total, rows, n).astype(jnp.int32), count
 
