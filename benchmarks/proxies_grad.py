@@ -99,7 +99,16 @@ def seed_mean(P, config, ratios, seeds, kw):
     return {"seeds": list(seeds), "window": 2, "points": rows}
 
 
-def run(quick: bool = False, default_cell: bool = False) -> dict:
+#: the sections of the results, by the part of :func:`run` that measures them
+SECTIONS = {"points": ("points",), "extras": ("temperature", "clip_full_run"),
+            "seed_mean": ("seed_mean",), "cost": ("cost_small", "cost_default")}
+PARTS = tuple(SECTIONS)
+
+
+def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
+    """``parts``: the sections to (re)measure (``points``: the three ratios; ``extras``:
+    temperatures and clipping; ``seed_mean``; ``cost``); the others are kept from the results
+    file when it exists (their ``machine`` entry says when they were measured)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -108,11 +117,17 @@ def run(quick: bool = False, default_cell: bool = False) -> dict:
     from jaxseep.dem._cell import CellConfig, compress, load_cell
     from jaxseep.dem._state import cast_floats
 
+    import json
+    import os
+
     cell = load_cell(0, CellConfig.small())
     kw = dict(plate_speed=0.25, eps_max=0.7)
     ratios = (0.0762,) if quick else (0.0593, 0.0667, 0.0762)
-    points = []
-    for ratio in ratios:
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
+                        "quick" if quick else "", "proxies_grad.json")
+    old = json.load(open(path)) if os.path.exists(path) and set(parts) != set(PARTS) else {}
+    points = [] if "points" in parts else old.get("points", [])
+    for ratio in (ratios if "points" in parts else ()):
         setup = P.proxy_setup(cell, ratio, **kw)
         ref = compress(cell, ratio, **kw)
         g = P.eps_proxy_grad(setup, window=2)
@@ -150,8 +165,14 @@ def run(quick: bool = False, default_cell: bool = False) -> dict:
         print(f"ratio {ratio}: eps* {ref.eps_star:.4f} proxy {g.eps_proxy:.4f} "
               f"d/dkmp win {g.d_eps_proxy['kmp']:.4g} fd {fd['kmp']:.4g} full "
               f"{full.d_eps_proxy['kmp']:.4g} fd_full {fd_full}", flush=True)
-    out = {"cell": "CellConfig.small(), seed 0", "protocol": kw, "points": points}
-    if not quick:
+    kept_from = old.pop("machine", None)
+    old.pop("sections_kept_from", None)
+    out = dict(old, cell="CellConfig.small(), seed 0", protocol=kw, points=points)
+    kept = [key for part, keys in SECTIONS.items() if part not in parts for key in keys
+            if key in old]
+    if kept:
+        out["sections_kept_from"] = {"sections": kept, "machine": kept_from}
+    if not quick and "extras" in parts:
         setup = P.proxy_setup(cell, 0.0762, **kw)
         temps = []
         for T in (0.003, 0.01, 0.03):
@@ -163,9 +184,11 @@ def run(quick: bool = False, default_cell: bool = False) -> dict:
         clipped = P.eps_proxy_grad(setup, clip=1.0)
         out["clip_full_run"] = {"clip_elasticity": 1.0, "d_eps": clipped.d_eps_proxy,
                                 "clipped": list(clipped.clipped)}
+    if not quick and "seed_mean" in parts:
         out["seed_mean"] = seed_mean(P, CellConfig.small(), ratios, range(8), kw)
-    out["cost_small"] = cost(P, P.proxy_setup(cell, 0.0762, **kw))
-    if default_cell:
+    if "cost" in parts:
+        out["cost_small"] = cost(P, P.proxy_setup(cell, 0.0762, **kw))
+    if default_cell and "cost" in parts:
         out["cost_default"] = cost(P, P.proxy_setup(load_cell(0), 0.0762), reps=1)
     out["checks"] = {
         "fd_within_5pct": all(max(p["fd_rel_err"].values()) < 0.05 for p in points),
@@ -185,7 +208,9 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--default", action="store_true", help="also the cost on the default cell")
+    ap.add_argument("--parts", default=",".join(PARTS),
+                    help=f"comma-separated sections to measure (default: all of {PARTS})")
     a = ap.parse_args()
     import json
 
-    print(json.dumps(run(a.quick, a.default)["checks"], indent=1))
+    print(json.dumps(run(a.quick, a.default, tuple(a.parts.split(",")))["checks"], indent=1))

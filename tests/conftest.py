@@ -3,6 +3,8 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# the CLI's persistent XLA cache stays off in-process (see jaxseep.dem._cell_cli)
+os.environ.setdefault("JAXSEEP_COMPILE_CACHE", "0")
 
 import jax  # noqa: E402
 

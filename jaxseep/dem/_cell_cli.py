@@ -49,11 +49,17 @@ class _Progress:
 def _enable_compile_cache():
     """Persist XLA compilations under the cell cache folder (``$JAXSEEP_CACHE/xla``): the
     compression program takes seconds to compile, and a second ``jaxseep cell`` reuses it.
-    Left alone if the user configured a cache already."""
+    Left alone if the user configured a cache already, or if ``$JAXSEEP_COMPILE_CACHE`` is
+    ``0`` (the test suite sets it: its in-process CLI calls would otherwise turn the cache on
+    for every later test, and jax 0.10.1 has crashed while writing one of those entries)."""
+    import os
+
     import jax
 
     from jaxseep.dem._cell import cache_dir
 
+    if os.environ.get("JAXSEEP_COMPILE_CACHE", "1") == "0":
+        return
     try:
         if jax.config.jax_compilation_cache_dir:
             return
