@@ -62,7 +62,7 @@ def _setup(quick):
     import jax
     import jax.numpy as jnp
 
-    from benchmarks.dem_speed import cell_like_system
+    from benchmarks.dem_speed import cell_like_system, settled
     from jaxseep import dem
 
     state, pk = cell_like_system()
@@ -71,13 +71,7 @@ def _setup(quick):
     params = dem.Params(**pk)
     st0, nb0 = dem.initialize(scene, params, state)
     dt = 0.5 * float(dem.critical_dt(scene, params, st0, nb0))
-    settle = dem.run(scene, params.replace(dt=dt, drag=1.0, plate_speed=0.0), state,
-                     500 if quick else 3000, chunk_steps=500)
-    scene = settle.scene
-    state = settle.state.replace(time=jnp.zeros_like(settle.state.time),
-                                 vel=tuple(jnp.zeros_like(v) for v in settle.state.vel))
-    pk.update(dt=dt, plate_speed=0.05 / (1000 * dt),
-              plate_y0=float(jnp.max(state.pos[1] + state.radius)))
+    scene, state, pk = settled(scene, params, state, pk, dt, quick)
     params = jax.tree.map(lambda v: jnp.asarray(v, float), dem.Params(**pk))
     s, nb = dem.initialize(scene, params, state)
     return scene, params, s, nb, dt

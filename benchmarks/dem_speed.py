@@ -84,6 +84,23 @@ def cell_like_system(spacing: float = 0.66, seed: int = 0):
     return state, params
 
 
+def settled(scene, params, state, pk, dt, quick=False):
+    """The packing settled first (strong drag, plate at rest; untimed), time and velocities
+    reset, and the parameters ``pk`` set for a quasi-static compression (the plate moves
+    0.05 µm per 1000 steps of ``dt``): ``(scene, state, pk)``."""
+    import jax.numpy as jnp
+
+    from jaxseep import dem
+
+    out = dem.run(scene, params.replace(dt=dt, drag=1.0, plate_speed=0.0), state,
+                  500 if quick else 3000, chunk_steps=500)
+    state = out.state.replace(time=jnp.zeros_like(out.state.time),
+                              vel=tuple(jnp.zeros_like(v) for v in out.state.vel))
+    pk = dict(pk, dt=dt, plate_speed=0.05 / (1000 * dt),
+              plate_y0=float(jnp.max(state.pos[1] + state.radius)))
+    return out.scene, state, pk
+
+
 # --------------------------------------------------------------------------- NumPy baseline
 def numpy_dense_steps(state, p, n_steps):
     """The same physics, written the way a scientist would in NumPy: all pairs, dense (N, N)
@@ -497,15 +514,7 @@ def run(quick: bool = False) -> dict:
         "cpu_use_best_round": tr.get("cpu_use_best_round")}
     log("dem_speed: float64, transient after construction: "
         f"{tr['steps_per_s_best']:,.0f} steps/s, {tr['neighbor_builds']} builds")
-    # settle the packing first (strong drag, plate at rest), untimed; then a quasi-static
-    # compression: the plate moves 0.05 µm per 1000 steps
-    settle = dem.run(scene, params.replace(dt=dt, drag=1.0, plate_speed=0.0), state,
-                     500 if quick else 3000, chunk_steps=500)
-    scene = settle.scene
-    state = settle.state.replace(time=jnp.zeros_like(settle.state.time),
-                                 vel=tuple(jnp.zeros_like(v) for v in settle.state.vel))
-    pk.update(dt=dt, plate_speed=0.05 / (1000 * dt),
-              plate_y0=float(jnp.max(state.pos[1] + state.radius)))
+    scene, state, pk = settled(scene, params, state, pk, dt, quick)
     params = dem.Params(**pk)
     results.update({"n_particles": state.n, "n_membrane": N_MEMBRANE,
                     "n_cytoplasm": N_CYTOPLASM, "steps_timed": n_steps, "dt_s": dt,
