@@ -18,3 +18,12 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(20261212)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _fresh_jax_caches():
+    """Drop jax's compiled programs after each test module: one process compiles the whole
+    suite's programs, and with all of them alive XLA:CPU crashed (a segmentation fault inside a
+    late compilation, three full runs in a row; each module passes on its own)."""
+    yield
+    jax.clear_caches()
