@@ -108,7 +108,7 @@ PARTS = tuple(SECTIONS)
 def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
     """``parts``: the sections to (re)measure (``points``: the three ratios; ``extras``:
     temperatures and clipping; ``seed_mean``; ``cost``); the others are kept from the results
-    file when it exists (their ``machine`` entry says when they were measured)."""
+    file when it exists (``measured`` says where and when each part was measured)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -163,13 +163,13 @@ def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
         print(f"ratio {ratio}: eps* {ref.eps_star:.4f} proxy {g.eps_proxy:.4f} "
               f"d/dkmp win {g.d_eps_proxy['kmp']:.4g} fd {fd['kmp']:.4g} full "
               f"{full.d_eps_proxy['kmp']:.4g} fd_full {fd_full}", flush=True)
-    kept_from = old.pop("machine", None)
-    old.pop("sections_kept_from", None)
-    out = dict(old, cell="CellConfig.small(), seed 0", protocol=kw, points=points)
-    kept = [key for part, keys in SECTIONS.items() if part not in parts for key in keys
-            if key in old]
-    if kept:
-        out["sections_kept_from"] = {"sections": kept, "machine": kept_from}
+    from benchmarks._common import machine
+
+    old.pop("machine", None)
+    measured = dict(old.pop("measured", {}))  # part -> machine() where it was measured
+    measured.update({part: machine() for part in parts})
+    out = dict(old, cell="CellConfig.small(), seed 0", protocol=kw, points=points,
+               measured=measured)
     if not quick and "extras" in parts:
         setup = P.proxy_setup(cell, 0.0762, **kw)
         temps = []
@@ -187,7 +187,7 @@ def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
     if "cost" in parts:
         out["cost_small"] = cost(P, P.proxy_setup(cell, 0.0762, **kw))
     if default_cell and "cost" in parts:
-        out["cost_default"] = cost(P, P.proxy_setup(load_cell(0), 0.0762), reps=1)
+        out["cost_default"] = cost(P, P.proxy_setup(load_cell(0), 0.0762), reps=2)
     out["checks"] = {
         "fd_within_5pct": all(max(p["fd_rel_err"].values()) < 0.05 for p in points),
         "d_eps_d_kmp_positive": all(p["d_eps_window_fwd"]["kmp"] > 0 for p in points),

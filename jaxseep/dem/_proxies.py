@@ -10,8 +10,9 @@ distance to the line of its nearest membrane gap ``(g, g+1)`` (positive inside; 
 is the ``Y`` of SPEC §1). The indicator is a soft minimum over the particles,
 ``g(ε) = -T log Σ_i exp(-Y_i / T)`` [µm], a smooth lower bound of ``min_i Y_i`` within
 ``T log n`` (``n`` the number of particles near the minimum). ``eps_event`` is where ``g`` first
-crosses 0, located inside the interval by linear interpolation between the two checks that
-bracket it, ``ε_c = ε_{k-1} + Δε g_{k-1} / (g_{k-1} - g_k)``. Its derivative is the
+crosses 0: ``g`` is evaluated after every step (with the gaps assigned at the start of the
+interval), and the crossing is located inside the step by linear interpolation between the two
+steps that bracket it, ``ε_c = ε_{k-1} + Δε g_{k-1} / (g_{k-1} - g_k)``. Its derivative is the
 implicit-function-theorem derivative of the crossing of the interpolant,
 ``dε_c/dθ = -(∂g/∂θ) / (∂g/∂ε)``, from the tangents of ``g_{k-1}`` and ``g_k`` through the scan.
 The gap index ``g`` of each particle is a ``stop_gradient`` ``argmin`` (piecewise constant;
@@ -34,7 +35,9 @@ that the membrane resists (at quasi-static equilibrium it equals the push of the
 cell on the probe). Its ratio to ``analytic.max_seepage`` for that gap's radii (``Rm``: mean of
 the two; ``Rp``: the probe's) and the stiffnesses ``kmp``, ``kmm`` is reduced over the probes by
 a softmax-weighted mean (temperature ``margin_temperature``, a smooth lower bound of the maximum
-ratio). The ε at which it first reaches 1 (interpolated as above) is the paper's prediction of
+ratio). It is evaluated once per interval, at the check (per step, its tangents were about a
+quarter of the cost of a forward gradient). The ε at which it first reaches 1 (interpolated
+linearly between the two checks that bracket it) is the paper's prediction of
 ``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring is pre-tensioned
 (rest length below ``2 Rm``; the gap is open before the probe arrives) while SPEC §1 starts
 from touching, unstressed membrane particles; a probe is pushed by several neighbours and
@@ -441,18 +444,15 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
     shape = carry["state"].time.shape
 
     def one_step(c, gap):
-        """One engine step, then the indicator and the margin with the interval's gaps, and
-        the crossings located inside the step (the IFT derivative of the crossing time)."""
+        """One engine step, then the indicator with the interval's gaps and its crossing
+        located inside the step (the IFT derivative of the crossing time)."""
         p = c["params"]
         st, nb, f2 = _step(static, p, c["state"], c["nbrs"], batched)
-        g, m = _vm(lambda p_, s_, f_, g_: _observe(static, p_, s_, f_, g_)[:2], batched)(
-            p, st, fmax, gap)
+        g = _vm(lambda s_, g_: _softmin(*_yline(s_, nm, g_), cfg.temperature), batched)(st, gap)
         eps = p.plate_speed * st.time / c["D"]
         fe, eps_e = _cross(c["fe"], c["eps_e"], c["g"], g, c["eps"], eps, 0.0, up=False)
-        fm, eps_m = _cross(c["fm"], c["eps_m"], c["m"], m, c["eps"], eps, 1.0, up=True)
-        return dict(c, state=st, nbrs=nb, flags=c["flags"] | f2, g=g, m=m, eps=eps, fe=fe,
-                    eps_e=eps_e, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
-                    gmin=jnp.minimum(c["gmin"], g))
+        return dict(c, state=st, nbrs=nb, flags=c["flags"] | f2, g=g, eps=eps, fe=fe,
+                    eps_e=eps_e, gmin=jnp.minimum(c["gmin"], g))
 
     def checks(st):
         _, yline, active = gap_signed_distances(st, nm)
@@ -463,12 +463,18 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
     @jax.checkpoint
     def interval(c, _):
         gap = _vm(lambda st: gap_signed_distances(st, nm)[0], batched)(c["state"])
+        start = c
         c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
                             length=static.check_every)
+        # the margin once per interval, at the check (see the module docstring)
+        m = _vm(lambda p_, s_, f_, g_: _observe(static, p_, s_, f_, g_)[1], batched)(
+            c["params"], c["state"], fmax, gap)
+        fm, eps_m = _cross(c["fm"], c["eps_m"], start["m"], m, start["eps"], c["eps"], 1.0,
+                           up=True)
         ex, leak = _vm(checks, batched)(c["state"])
         hit = ~c["fx"] & ex
-        c = dict(c, count=c["count"] + 1, fx=c["fx"] | ex,
-                 eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
+        c = dict(c, m=m, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
+                 count=c["count"] + 1, fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
         return c, dict(eps=c["eps"], indicator=c["g"], margin=c["m"], leak=leak, exact=ex)
 
     def run_chunk(c):
