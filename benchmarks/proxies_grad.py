@@ -19,7 +19,8 @@ paper's range (0.0593, 0.0667, 0.0762):
 - cost: a plain proxy run, a 3-parameter windowed forward gradient and a 3-parameter full-run
   forward gradient, timed interleaved in one process (best of ``reps``).
 
-``--default`` adds the cost on the default cell (155 + 900 particles, the paper's plate speed).
+``--default`` adds the cost on the default cell (155 + 900 particles, the paper's plate speed),
+with the exact detector's plain run of the same cell (``dem.compress``) as a second reference.
 Writes ``results/proxies_grad.json``; ``--quick``: one ratio, no float32, no temperatures.
 """
 
@@ -48,19 +49,28 @@ def _timed(fn, reps):
     return best
 
 
-def cost(P, setup, reps=2):
+def cost(P, setup, reps=2, compress=None):
+    """Best-of-``reps`` wall times (interleaved rounds) of a plain proxy run, a 3-parameter
+    windowed and a full-run forward gradient; ``compress``: also the exact detector's run of
+    the same cell (``dem.compress``, no proxies) as a second reference."""
     names = ("kmp", "kmm", "rm")
-    P.run_proxies(setup)
-    P.eps_proxy_grad(setup, names, window=2)
-    P.eps_proxy_grad(setup, names)
-    t = {"plain": [], "window_fwd3": [], "full_fwd3": []}
+    runs = {"plain": lambda: P.run_proxies(setup),
+            "window_fwd3": lambda: P.eps_proxy_grad(setup, names, window=2),
+            "full_fwd3": lambda: P.eps_proxy_grad(setup, names)}
+    if compress is not None:
+        runs["compress"] = compress
+    for fn in runs.values():
+        fn()
+    t = {k: [] for k in runs}
     for _ in range(reps):  # interleaved
-        t["plain"].append(_timed(lambda: P.run_proxies(setup), 1))
-        t["window_fwd3"].append(_timed(lambda: P.eps_proxy_grad(setup, names, window=2), 1))
-        t["full_fwd3"].append(_timed(lambda: P.eps_proxy_grad(setup, names), 1))
+        for k, fn in runs.items():
+            t[k].append(_timed(fn, 1))
     best = {k: min(v) for k, v in t.items()}
-    return {"seconds": best, "ratio_window_fwd3": best["window_fwd3"] / best["plain"],
-            "ratio_full_fwd3": best["full_fwd3"] / best["plain"]}
+    out = {"seconds": best, "rounds": t, "ratio_window_fwd3": best["window_fwd3"] / best["plain"],
+           "ratio_full_fwd3": best["full_fwd3"] / best["plain"]}
+    if compress is not None:
+        out["ratio_full_fwd3_to_compress"] = best["full_fwd3"] / best["compress"]
+    return out
 
 
 def seed_mean(P, config, ratios, seeds, kw):
@@ -187,7 +197,9 @@ def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
     if "cost" in parts:
         out["cost_small"] = cost(P, P.proxy_setup(cell, 0.0762, **kw))
     if default_cell and "cost" in parts:
-        out["cost_default"] = cost(P, P.proxy_setup(load_cell(0), 0.0762), reps=2)
+        big = load_cell(0)
+        out["cost_default"] = cost(P, P.proxy_setup(big, 0.0762), reps=2,
+                                   compress=lambda: compress(big, 0.0762))
     out["checks"] = {
         "fd_within_5pct": all(max(p["fd_rel_err"].values()) < 0.05 for p in points),
         "d_eps_d_kmp_positive": all(p["d_eps_window_fwd"]["kmp"] > 0 for p in points),

@@ -581,8 +581,30 @@ def _compiled(static, kind, names, windowed):
 
 
 def _grow(setup: ProxySetup, res) -> ProxySetup:
-    spec = setup.scene.neighbors.grown_for(res)
+    return _with_neighbors(setup, setup.scene.neighbors.grown_for(res))
+
+
+def _with_neighbors(setup: ProxySetup, spec) -> ProxySetup:
     return dataclasses.replace(setup, scene=setup.scene.replace(neighbors=spec))
+
+
+#: The neighbour capacities that the runs of a setup grew to, by the setup's static part. A proxy
+#: run is one compiled program, so an overflow reruns it whole (the engine's driver reruns one
+#: chunk); later runs of the same setup (other parameter values, gradients, finite differences)
+#: start from the grown capacities, which do not change the trajectory.
+_GROWN: Dict[ProxySetup, object] = {}
+
+
+def _known_capacity(setup: ProxySetup) -> ProxySetup:
+    spec = _GROWN.get(setup.static)
+    return setup if spec is None else _with_neighbors(setup, spec)
+
+
+def _remember_capacity(original: ProxySetup, ran: ProxySetup) -> None:
+    if ran.scene.neighbors != original.scene.neighbors:
+        if len(_GROWN) >= 256:
+            _GROWN.pop(next(iter(_GROWN)))
+        _GROWN[original.static] = ran.scene.neighbors
 
 
 def _check(setup, res):
@@ -627,6 +649,7 @@ def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], na
     ``theta0`` (plain run) up to compression chunk ``cut``, ``theta`` from there on.
     Returns ``(setup, names, out)``; ``out`` is the result (plain) or ``(result, jac)``."""
     names, values = _values(setup, theta, names)
+    original, setup = setup, _known_capacity(setup)
     for _ in range(6):
         if cut < 0:
             fn = _compiled(setup.static, kind, names, False)
@@ -648,6 +671,7 @@ def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], na
         res = out if kind == "plain" else out[0]
         grown = _check(setup, res)
         if grown is None:
+            _remember_capacity(original, setup)
             return setup, names, out
         setup = grown
     raise RuntimeError("proxy run: the neighbour list kept overflowing")
@@ -877,7 +901,8 @@ def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
     leading member axis (padding, if any, is the caller's to strip)."""
     from jaxseep.dem._state import stack_trees
 
-    static = ensemble_static(setups)
+    original = ensemble_static(setups)
+    static = _known_capacity(original)
     params = stack_trees([s.params for s in setups])
     state = stack_trees([s.state for s in setups])
     diameter = jnp.asarray([s.diameter for s in setups], state.pos[0].dtype)
@@ -888,9 +913,9 @@ def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
         res = _compiled_ensemble(static.static)(*args)
         flags = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(res.flags))))
         if not flags & FLAG_OVERFLOW:
+            _remember_capacity(original, static)
             break
-        spec = static.scene.neighbors.grown_for(res)
-        static = dataclasses.replace(static, scene=static.scene.replace(neighbors=spec))
+        static = _grow(static, res)
     else:
         raise RuntimeError("ensemble: the neighbour list kept overflowing")
     if flags:

@@ -159,3 +159,28 @@ def test_cli_grad_json(capsys, fwd):
     for k, v in out["d_eps_proxy"].items():
         assert v == pytest.approx(fwd.d_eps_proxy[k], rel=1e-6)
     assert main(["cell", "--small", "--seeds", "2", "--grad", "--json"]) == 2
+
+
+def test_a_setup_that_overflowed_runs_next_time_with_the_capacities_it_grew_to(
+        setup, base, monkeypatch):
+    import dataclasses
+
+    small = dataclasses.replace(setup, scene=setup.scene.replace(
+        neighbors=dataclasses.replace(setup.scene.neighbors, half_capacity=3)))
+    overflows = []
+    check = P._check
+
+    def counted(s, res):
+        grown = check(s, res)
+        overflows.append(grown is not None)
+        return grown
+
+    monkeypatch.setattr(P, "_check", counted)
+    first = P.run_proxies(small)
+    assert any(overflows)  # half rows of 3 slots overflow, and the run is redone
+    overflows.clear()
+    again = P.run_proxies(small, {"kmp": float(setup.params.kmp)})
+    assert overflows == [False]  # one run, from the remembered capacities
+    for res in (first, again):  # the capacities do not change the trajectory
+        assert float(res.eps_event) == float(base.eps_event)
+        assert float(res.eps_exact) == float(base.eps_exact)
