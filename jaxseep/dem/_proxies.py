@@ -60,8 +60,8 @@ particles) and any other leaf of :class:`jaxseep.dem.Params` (``k_cytoplasm``, `
 Forward mode (default): one ``jvp`` per parameter, vmapped, inside the same scan: memory flat in
 the number of steps. Reverse mode: the scan runs in chunks of ``chunk_intervals`` intervals,
 each chunk and each interval under ``jax.checkpoint`` (memory ~ number of chunks + one chunk's
-intervals + one interval's steps). Chunks after the answer is known are skipped at run time by
-a ``lax.cond``.
+intervals + one interval's steps). Chunks and intervals after the answer is known are skipped at
+run time by a ``lax.cond``.
 
 Exploding gradients. Through the whole run the derivative is a per-trajectory derivative of a
 jammed, contact-rich packing: the tangents grow along the run (rearrangements, the snap-through
@@ -264,7 +264,7 @@ def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] =
                 proxy: Optional[ProxyConfig] = None, stop_early: bool = True) -> ProxySetup:
     """The setup of a proxy run of ``cell`` at ``kmp/kmm = kmp_ratio``: same protocol, arguments
     and defaults as :func:`jaxseep.dem.compress` (relaxation for ``relax_time`` at this kmp, then
-    the plate at ``plate_speed`` to ``eps_max``). ``stop_early``: skip the chunks after both the
+    the plate at ``plate_speed`` to ``eps_max``). ``stop_early``: skip the intervals after both the
     event-time proxy and the exact detector have fired (``False``: run to ``eps_max``, e.g. for
     the margin and leak traces)."""
     from jaxseep.dem._cell import _prepare
@@ -301,7 +301,8 @@ class ProxyResult:
       ``intervals``: compression intervals run; ``max_count``, ``max_cell``, ``max_half``:
       neighbour counts.
     - ``trace``: per interval of the compression, ``eps``, ``indicator``, ``margin``, ``leak``,
-      ``exact`` (arrays ``(n_intervals,)``; zero in skipped chunks, see ``ran``).
+      ``exact`` (arrays ``(n_intervals,)``; zero where skipped: after the answer, and before the
+      window's start in a windowed run).
     """
 
     eps_event: jax.Array
@@ -461,8 +462,7 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
         leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / cfg.leak_temperature), 0.0))
         return ex, leak
 
-    @jax.checkpoint
-    def interval(c, _):
+    def interval(c):
         gap = _vm(lambda st: gap_signed_distances(st, nm)[0], batched)(c["state"])
         start = c
         c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
@@ -478,21 +478,36 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
                  count=c["count"] + 1, fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
         return c, dict(eps=c["eps"], indicator=c["g"], margin=c["m"], leak=leak, exact=ex)
 
+    def answered(c):
+        """Nothing left to run: unstable, seeped before the plate moved or (``stop_early``)
+        both the event-time proxy and the exact detector have fired; an ensemble: all members.
+        Checked before every interval, so that a run stops within one interval of its answer
+        (and a neighbour table that overflows after it does not force a rerun)."""
+        done = (c["flags"] != 0) | c["before"]
+        if static.stop_early:
+            done = done | (c["fe"] & c["fx"])
+        return jnp.all(done)
+
+    def no_trace(*lead):
+        z = jnp.zeros(lead + shape, dtype)
+        return dict(eps=z, indicator=z, margin=z, leak=z, exact=jnp.zeros(lead + shape, bool))
+
+    interval_fn = jax.checkpoint(interval)
+
+    def maybe_interval(c, _):
+        return jax.lax.cond(answered(c), lambda c_: (c_, no_trace()), interval_fn, c)
+
     def run_chunk(c):
-        return jax.lax.scan(interval, c, None, length=static.chunk_intervals)
+        return jax.lax.scan(maybe_interval, c, None, length=static.chunk_intervals)
 
     def skip_chunk(c):
-        z = jnp.zeros((static.chunk_intervals,) + shape, dtype)
-        return c, dict(eps=z, indicator=z, margin=z, leak=z,
-                       exact=jnp.zeros((static.chunk_intervals,) + shape, bool))
+        return c, no_trace(static.chunk_intervals)
 
     chunk_fn = jax.checkpoint(run_chunk)
 
     def chunk(c, k):
-        skip = (k < lo) | (k >= hi) | (c["flags"] != 0) | c["before"]
-        if static.stop_early:
-            skip = skip | (c["fe"] & c["fx"])
-        return jax.lax.cond(jnp.all(skip), skip_chunk, chunk_fn, c)
+        skip = (k < lo) | (k >= hi) | answered(c)
+        return jax.lax.cond(skip, skip_chunk, chunk_fn, c)
 
     carry, trace = jax.lax.scan(chunk, carry, jnp.arange(static.n_chunks))
     # (n_chunks, chunk_intervals, *batch) -> (*batch, n_intervals)
@@ -651,6 +666,7 @@ def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], na
     Returns ``(setup, names, out)``; ``out`` is the result (plain) or ``(result, jac)``."""
     names, values = _values(setup, theta, names)
     original, setup = setup, _known_capacity(setup)
+    carry = None
     for _ in range(6):
         if cut < 0:
             fn = _compiled(setup.static, kind, names, False)
@@ -658,15 +674,18 @@ def _execute(setup: ProxySetup, kind: str, theta: Optional[Dict[str, float]], na
             if kind == "plain":
                 out = out[0]
         else:
-            _, values0 = _values(setup, dict(zip(names, (float(v) for v in values)),
-                                             **(theta0 or {})), names)
-            first = _compiled(setup.static, "plain", names, False)
-            res0, carry = first(setup.params, setup.state, None, values0, jnp.asarray(cut))
-            grown = _check(setup, res0)
-            if grown is not None:
-                setup = grown
-                continue
-            carry = jax.lax.stop_gradient(carry)
+            if carry is None:
+                _, values0 = _values(setup, dict(zip(names, (float(v) for v in values)),
+                                                 **(theta0 or {})), names)
+                first = _compiled(setup.static, "plain", names, False)
+                res0, carry = first(setup.params, setup.state, None, values0, jnp.asarray(cut))
+                grown = _check(setup, res0)
+                if grown is not None:
+                    setup, carry = grown, None
+                    continue
+                carry = jax.lax.stop_gradient(carry)
+            # the window builds its own neighbour table: after an overflow there, the carry
+            # (built with the smaller capacities) is still its start
             fn = _compiled(setup.static, kind, names, True)
             out = fn(setup.params, setup.state, carry, values, jnp.asarray(cut))
         res = out if kind == "plain" else out[0]

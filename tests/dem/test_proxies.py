@@ -184,3 +184,21 @@ def test_a_setup_that_overflowed_runs_next_time_with_the_capacities_it_grew_to(
     for res in (first, again):  # the capacities do not change the trajectory
         assert float(res.eps_event) == float(base.eps_event)
         assert float(res.eps_exact) == float(base.eps_exact)
+
+
+def test_an_overflow_in_the_window_reruns_the_window_only(setup, fwd, monkeypatch):
+    checked = []
+    check = P._check
+
+    def counted(s, res):
+        grown = check(s, res)
+        checked.append(grown is not None)
+        return grown
+
+    monkeypatch.setattr(P, "_GROWN", {})  # no capacities remembered from the other tests
+    monkeypatch.setattr(P, "_check", counted)
+    g = P.eps_proxy_grad(setup, window=2)
+    # the run that finds the crossing, the plain run to the cut, then the window: it builds its
+    # own table, which overflows here; only the window runs again
+    assert checked == [False, False, True, False]
+    assert g.eps_proxy == fwd.eps_proxy and g.d_eps_proxy == fwd.d_eps_proxy
