@@ -81,8 +81,8 @@ windowed d eps/d kmp by 2%, so the roughness is in the dynamics, not in the indi
 bounds the reported elasticities. Float32: the proxy agrees with float64 to ~1e-3 in ε, but its
 windowed derivatives differ by 12% to 500% (the trajectory itself drifts): take gradients in
 float64. Cost (``benchmarks/proxies_grad.py --default``, default cell, 0.0762, 2026-12-12, 2-core
-Xeon): the plain proxy run 7.5 s (``dem.compress`` of the same cell: 6.7 s); a 3-parameter
-windowed forward gradient 2.0x the plain run; the full-run 3-parameter forward gradient 3.7x.
+Xeon): the plain proxy run 8.5 s (``dem.compress`` of the same cell: 7.5 s); a 3-parameter
+windowed forward gradient 2.2x the plain run; the full-run 3-parameter forward gradient 3.5x.
 """
 
 from __future__ import annotations
