@@ -161,21 +161,29 @@ def test_cli_grad_json(capsys, fwd):
     assert main(["cell", "--small", "--seeds", "2", "--grad", "--json"]) == 2
 
 
-def test_a_setup_that_overflowed_runs_next_time_with_the_capacities_it_grew_to(
-        setup, base, monkeypatch):
-    import dataclasses
-
-    small = dataclasses.replace(setup, scene=setup.scene.replace(
-        neighbors=dataclasses.replace(setup.scene.neighbors, half_capacity=3)))
-    overflows = []
+@pytest.fixture
+def overflows(monkeypatch):
+    """Whether each proxy run checked overflowed (in order), with no capacities remembered from
+    the other tests."""
+    seen = []
     check = P._check
 
     def counted(s, res):
         grown = check(s, res)
-        overflows.append(grown is not None)
+        seen.append(grown is not None)
         return grown
 
+    monkeypatch.setattr(P, "_GROWN", {})
     monkeypatch.setattr(P, "_check", counted)
+    return seen
+
+
+def test_a_setup_that_overflowed_runs_next_time_with_the_capacities_it_grew_to(
+        setup, base, overflows):
+    import dataclasses
+
+    small = dataclasses.replace(setup, scene=setup.scene.replace(
+        neighbors=dataclasses.replace(setup.scene.neighbors, half_capacity=3)))
     first = P.run_proxies(small)
     assert any(overflows)  # half rows of 3 slots overflow, and the run is redone
     overflows.clear()
@@ -186,19 +194,9 @@ def test_a_setup_that_overflowed_runs_next_time_with_the_capacities_it_grew_to(
         assert float(res.eps_exact) == float(base.eps_exact)
 
 
-def test_an_overflow_in_the_window_reruns_the_window_only(setup, fwd, monkeypatch):
-    checked = []
-    check = P._check
-
-    def counted(s, res):
-        grown = check(s, res)
-        checked.append(grown is not None)
-        return grown
-
-    monkeypatch.setattr(P, "_GROWN", {})  # no capacities remembered from the other tests
-    monkeypatch.setattr(P, "_check", counted)
+def test_an_overflow_in_the_window_reruns_the_window_only(setup, fwd, overflows):
     g = P.eps_proxy_grad(setup, window=2)
     # the run that finds the crossing, the plain run to the cut, then the window: it builds its
     # own table, which overflows here; only the window runs again
-    assert checked == [False, False, True, False]
+    assert overflows == [False, False, True, False]
     assert g.eps_proxy == fwd.eps_proxy and g.d_eps_proxy == fwd.d_eps_proxy
