@@ -204,7 +204,10 @@ def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
         "fd_within_5pct": all(max(p["fd_rel_err"].values()) < 0.05 for p in points),
         "d_eps_d_kmp_positive": all(p["d_eps_window_fwd"]["kmp"] > 0 for p in points),
         "rev_equals_fwd_1e-6": all(max(p["rev_fwd_rel_diff"].values()) < 1e-6 for p in points),
-        "window_cost_le_4x": out["cost_small"]["ratio_window_fwd3"] <= 4.0}
+        "window_cost_le_4x": out["cost_small"]["ratio_window_fwd3"] <= 4.0,
+        # issue 6's target: a 3-parameter forward gradient of a whole compression <= 4x plain
+        "full_run_cost_le_4x": all(out[k]["ratio_full_fwd3"] <= 4.0
+                                   for k in ("cost_small", "cost_default") if k in out)}
     if "seed_mean" in out:
         sm = out["seed_mean"]["points"]
         out["checks"]["seed_mean_d_eps_d_kmp_positive"] = all(p["d_eps_mean_kmp"] > 0 for p in sm)
