@@ -36,9 +36,9 @@ cell on the probe). Its ratio to ``analytic.max_seepage`` for that gap's radii (
 the two; ``Rp``: the probe's) and the stiffnesses ``kmp``, ``kmm`` is reduced over the probes by
 a softmax-weighted mean (temperature ``margin_temperature``, a smooth lower bound of the maximum
 ratio). It is evaluated once per interval, at the check (evaluated after every step, its
-tangents took about a quarter of a forward gradient's kernel time in a profile). The ε at which it first reaches 1 (interpolated
-linearly between the two checks that bracket it) is the paper's prediction of
-``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring is pre-tensioned
+tangents took about a quarter of a forward gradient's kernel time in a profile). The ε at which
+it first reaches 1 (interpolated linearly between the two checks that bracket it) is the paper's
+prediction of ``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring is pre-tensioned
 (rest length below ``2 Rm``; the gap is open before the probe arrives) while SPEC §1 starts
 from touching, unstressed membrane particles; a probe is pushed by several neighbours and
 touches more than two membrane particles; the ring next to a gap is not fixed as the problem of
