@@ -38,8 +38,9 @@ a softmax-weighted mean (temperature ``margin_temperature``, a smooth lower boun
 ratio). It is evaluated once per interval, at the check (evaluated after every step, its
 tangents took about a quarter of a forward gradient's kernel time in a profile). The ε at which
 it first reaches 1 (interpolated linearly between the two checks that bracket it) is the paper's
-prediction of ``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring is pre-tensioned
-(rest length below ``2 Rm``; the gap is open before the probe arrives) while SPEC §1 starts
+prediction of ``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring
+is pre-tensioned (rest length below ``2 Rm``; the gap is open before the probe arrives) while
+SPEC §1 starts
 from touching, unstressed membrane particles; a probe is pushed by several neighbours and
 touches more than two membrane particles; the ring next to a gap is not fixed as the problem of
 SPEC §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not at all
