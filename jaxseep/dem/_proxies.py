@@ -41,9 +41,9 @@ it first reaches 1 (interpolated linearly between the two checks that bracket it
 prediction of ``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring
 is pre-tensioned (rest length below ``2 Rm``; the gap is open before the probe arrives) while
 SPEC §1 starts from touching, unstressed membrane particles; a probe is pushed by several
-neighbours and touches more than two membrane particles; the ring next to a gap is not fixed as the problem of
-SPEC §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not at all
-(``eps_margin`` = NaN, ``margin_max`` < 1): the notebook measures how well it predicts.
+neighbours and touches more than two membrane particles; the ring next to a gap is not fixed
+as the problem of SPEC §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not
+at all (``eps_margin`` = NaN, ``margin_max`` < 1): the notebook measures how well it predicts.
 
 **Leak proxy** ``leak``: a smooth count of cytoplasm centres outside the membrane,
 ``Σ_i σ(-Y_i / T_leak)`` over the active cytoplasm particles (``σ`` the logistic function),
