@@ -85,7 +85,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.dem._cell_detect import seepage_test
-from jaxseep.dem._driver import SimulationError, run
+from jaxseep.dem._driver import SimulationError, _grow, run
 from jaxseep.dem._forces import plate_force
 from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step, step_batched
 from jaxseep.dem._neighbors import NeighborSpec
@@ -781,11 +781,6 @@ def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None
     return load
 
 
-def _grow_spec(scene, nbrs):
-    spec = scene.neighbors.grown_for(nbrs)
-    return scene.replace(neighbors=spec)
-
-
 def _prepare(cell, kmp_ratio, law, dt):
     """The compression's scene, params and relaxed start state for one cell."""
     config = cell.config
@@ -828,7 +823,7 @@ def _run_chunks(scene, nm, params, state, nbrs, limit, n_int, check_every, batch
             flags = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(out[3]))))
             if not flags & FLAG_OVERFLOW:
                 break
-            scene = _grow_spec(scene, out[1])
+            scene = _grow(scene, out[1])
             builder = (jax.vmap(lambda s: build_neighbors(scene.neighbors, s)) if batched
                        else (lambda s: build_neighbors(scene.neighbors, s)))
             nbrs = builder(state)

@@ -430,7 +430,8 @@ def _relax(static, params, state, fmax, batched=False, diameter=None):
     nan = jnp.full(shape, jnp.nan, dtype)
     false = jnp.zeros(shape, bool)
     D = jnp.full(shape, static.diameter, dtype) if diameter is None else diameter
-    return dict(params=params, state=state, nbrs=nbrs, flags=flags, before=seeped_before,
+    gap = _vm(lambda st: gap_signed_distances(st, nm)[0], batched)(state)
+    return dict(params=params, state=state, nbrs=nbrs, gap=gap, flags=flags, before=seeped_before,
                 count=jnp.zeros(shape, jnp.int32), g=g0, m=m0, eps=jnp.zeros(shape, dtype),
                 fe=false, eps_e=nan, fm=false, eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0,
                 D=D)
@@ -457,13 +458,14 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
                     eps_e=eps_e, gmin=jnp.minimum(c["gmin"], g))
 
     def checks(st):
-        _, yline, active = gap_signed_distances(st, nm)
+        """The exact detector, the leak proxy and the gaps assigned for the next interval."""
+        gap, yline, active = gap_signed_distances(st, nm)
         ex = _exact(st, nm, active)
         leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / cfg.leak_temperature), 0.0))
-        return ex, leak
+        return ex, leak, gap
 
     def interval(c):
-        gap = _vm(lambda st: gap_signed_distances(st, nm)[0], batched)(c["state"])
+        gap = c["gap"]  # assigned at the previous check (one O(n_c n_m) search per interval)
         start = c
         c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
                             length=static.check_every)
@@ -472,9 +474,9 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
             c["params"], c["state"], fmax, gap)
         fm, eps_m = _cross(c["fm"], c["eps_m"], start["m"], m, start["eps"], c["eps"], 1.0,
                            up=True)
-        ex, leak = _vm(checks, batched)(c["state"])
+        ex, leak, next_gap = _vm(checks, batched)(c["state"])
         hit = ~c["fx"] & ex
-        c = dict(c, m=m, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
+        c = dict(c, gap=next_gap, m=m, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
                  count=c["count"] + 1, fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
         return c, dict(eps=c["eps"], indicator=c["g"], margin=c["m"], leak=leak, exact=ex)
 
@@ -597,7 +599,9 @@ def _compiled(static, kind, names, windowed):
 
 
 def _grow(setup: ProxySetup, res) -> ProxySetup:
-    return _with_neighbors(setup, setup.scene.neighbors.grown_for(res))
+    from jaxseep.dem._driver import _grow as grown_scene
+
+    return dataclasses.replace(setup, scene=grown_scene(setup.scene, res))
 
 
 def _with_neighbors(setup: ProxySetup, spec) -> ProxySetup:
