@@ -1,4 +1,4 @@
-"""LAMMPS as a peer of the DEM engine in ``benchmarks/dem_speed.py`` (issue 4): the same system,
+"""LAMMPS as a peer of the DEM engine in ``benchmarks/dem_speed.py``: the same system,
 the same physics, run by the ``lmp`` executable in a subprocess.
 
 LAMMPS is not a dependency (not even of the test extra): it is found, in this order, as

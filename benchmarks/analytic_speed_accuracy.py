@@ -1,7 +1,7 @@
 """Analytic suite: accuracy, speed and the time-vs-error Pareto front of the max-seepage solver.
 
 Issue 2 (targets) and issue 7 (analytic suite). Everything is compared with the independent
-mpmath reference ``jaxseep.analytic.reference`` (SPEC (8)–(10) evaluated literally at 40 digits).
+mpmath reference ``jaxseep.analytic.reference`` (docs/theory.md eq. (8)–(10) evaluated literally at 40 digits).
 
 1. Accuracy (float64 and float32, linear law by closed form and by Newton, Hertz by Newton):
    random log-uniform points over ``kmp/kmm`` in [1e-6, 1e6], ``Rp/Rm`` in [1e-2, 1e2], ``Rm``
@@ -469,7 +469,7 @@ def speed(n: int, rounds: int, seed: int = 7, extended: bool = True) -> dict:
 
 
 def _hertz_fseep_np(a, kmp, kmm, rm, rp):
-    """SPEC (17), (10), (9), (8) literally, NumPy; NaN off the branch."""
+    """docs/theory.md eq. (17), (10), (9), (8) literally, NumPy; NaN off the branch."""
     reff = rm * rp / (rm + rp)
     fmp = kmp * np.sqrt(reff) * a**1.5  # (17)
     a_mm = fmp * rm / (kmm * rm * (rm + rp - a) - fmp)  # (10)

@@ -22,7 +22,7 @@ def run(quick: bool = False, n_seeds: int = 3, ratio: float = 0.0762) -> dict:
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import write_json
-    from jaxseep.dem import CellConfig, compress_ensemble, load_cell
+    from jaxseep.cell import CellConfig, compress_ensemble, load_cell
 
     config = CellConfig.small()
     seeds = list(range(2 if quick else n_seeds))

@@ -1,4 +1,4 @@
-"""Convergence of ε* in the time step and the plate speed (quasi-staticity; SPEC §2, issue 5).
+"""Convergence of ε* in the time step and the plate speed (quasi-staticity; docs/theory.md §2, issue 5).
 
 At each ratio (the issue's 0.0593 and 0.0762, and the near-threshold 0.0445) the default cells
 of a few seeds are compressed with the shipped defaults (dt = 0.01 s, plate 0.025 µm/s) and with
@@ -24,7 +24,7 @@ def run(quick: bool = False, ratios=None, n_seeds: int = 4, name="cell_convergen
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import write_json
-    from jaxseep.dem import CellConfig, compress, load_cell
+    from jaxseep.cell import CellConfig, compress, load_cell
 
     if quick:
         config, ratios, seeds = CellConfig.small(), [0.0762], [0]

@@ -1,7 +1,7 @@
 """The default initialised cells shipped as package data (``jaxseep/data``), and their check.
 
 ``python -m benchmarks.cell_data --write`` initialises the default cell (``CellConfig()``) of
-every seed in :data:`jaxseep.dem.DEFAULT_SEEDS` from scratch and writes it to ``jaxseep/data``.
+every seed in :data:`jaxseep.jc.DEFAULT_SEEDS` from scratch and writes it to ``jaxseep/data``.
 As a suite (``python -m benchmarks --only cell_data``) it regenerates them (``--quick``: seed 0)
 and checks that each is *bit for bit* the shipped file's state, and records the geometry of
 every cell (D, width, tension, pressure) and the initialisation cost in
@@ -20,8 +20,9 @@ def _cells(seeds, write):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from jaxseep.dem import CellConfig, DEFAULT_SEEDS, initialise_cell, io
-    from jaxseep.dem._cell import _cache_name, _data_dir
+    from jaxseep.dem import io
+    from jaxseep.cell import CellConfig, DEFAULT_SEEDS, initialise_cell
+    from jaxseep.cell import cache_name, data_dir
 
     config = CellConfig()
     rows = []
@@ -32,9 +33,9 @@ def _cells(seeds, write):
         path = _data_dir() / _cache_name(config, seed)
         identical = None
         if write:
-            io.save_cell(path, cell)
+            jc.save_cell(path, cell)
         if path.exists():
-            shipped = io.load_cell(path, config=config, seed=seed)
+            shipped = jc.load_cell_file(path, config=config, seed=seed)
             a = jax.tree.leaves(shipped.state)
             b = jax.tree.leaves(cell.state)
             identical = all(np.array_equal(np.asarray(u), np.asarray(v)) for u, v in zip(a, b))
@@ -49,7 +50,7 @@ def _cells(seeds, write):
 
 def run(quick: bool = False, write: bool = False) -> dict:
     from benchmarks._common import write_json
-    from jaxseep.dem import DEFAULT_SEEDS
+    from jaxseep.cell import DEFAULT_SEEDS
 
     seeds = [0] if quick else list(DEFAULT_SEEDS)
     data = _cells(seeds, write)

@@ -1,6 +1,6 @@
-"""ε* against kmp/kmm over an ensemble of seeds, beside the paper's table (SPEC §2, issue 5).
+"""ε* against kmp/kmm over an ensemble of seeds, beside the paper's table (docs/theory.md §2, issue 5).
 
-For each ratio the default cells of the seeds (package data, :data:`jaxseep.dem.DEFAULT_SEEDS`)
+For each ratio the default cells of the seeds (package data, :data:`jaxseep.jc.DEFAULT_SEEDS`)
 are compressed with the shipped defaults (plate 0.025 µm/s, dt 0.01 s, to ε = 0.7; ratios above
 the paper's range to ε = 0.85) and ``ε*`` is recorded per seed, with mean and spread over the
 seeds that seeped. Three groups of ratios:
@@ -35,7 +35,7 @@ def _run_group(ratios, seeds, config, eps_max, log=print):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from jaxseep.dem import compress, eps_star_summary, load_cell
+    from jaxseep.cell import compress, eps_star_summary, load_cell
 
     cells = [load_cell(s, config) for s in seeds]
     rows = []
@@ -85,7 +85,7 @@ def _figure(rows, path):
 
 def run(quick: bool = False, group: str = "paper", n_seeds=None) -> dict:
     from benchmarks._common import results_dir, write_json
-    from jaxseep.dem import CellConfig, DEFAULT_SEEDS, PAPER_TABLE
+    from jaxseep.cell import CellConfig, DEFAULT_SEEDS, PAPER_TABLE
 
     if quick:
         config, ratios, seeds = CellConfig.small(), [0.0445, 0.0762], [0]

@@ -19,7 +19,7 @@ def run(quick: bool = False, n_seeds: int = 4, ratios=(0.0445, 0.0593, 0.0762)) 
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import write_json
-    from jaxseep.dem import CellConfig, compress, load_cell
+    from jaxseep.cell import CellConfig, compress, load_cell
 
     base = CellConfig.small() if quick else CellConfig()
     seeds = [0] if quick else list(range(n_seeds))

@@ -1,7 +1,7 @@
-"""DEM accuracy against cost (issue 7): error against wall time for the three-particle and cell
+"""DEM accuracy against cost: error against wall time for the three-particle and cell
 scenes, as the numerical settings vary.
 
-**Three-particle scene** (SPEC §1): the seepage force measured by simulation (the staircase +
+**Three-particle scene** (docs/theory.md §1): the seepage force measured by simulation (the staircase +
 multisection protocol of :func:`jaxseep.dem.three_particle_seepage`, replicated here so that the
 integrator and the time-step safety factor can be varied: the scene
 :func:`jaxseep.dem.three_particle` takes them, the protocol does not) against the exact answer
@@ -12,10 +12,10 @@ precision (float64; float32 in a subprocess with x64 off), for the linear and He
 kmp/kmm = 1 (and 0.05, 20 in full mode); Rp = Rm. Wall time: the warm call (compiled), min over
 interleaved rounds; the first call's time (compilation) is recorded too.
 
-**Cell scene** (SPEC §2): ``ε*`` and the plate-force curve of seed 0 of the default cell at
+**Cell scene** (docs/theory.md §2): ``ε*`` and the plate-force curve of seed 0 of the default cell at
 kmp/kmm = 0.0762, against a reference run with the smallest time step (dt/4 = 0.0025 s, float64,
 default plate speed and skin), as dt, the plate speed and the neighbour-list skin vary.
-``compress`` has no skin argument: the skin variants patch ``jaxseep.dem._cell.cell_scene`` for
+``compress`` has no skin argument: the skin variants patch ``jaxseep.cell.cell_scene`` for
 the run (the neighbour list is exact for any skin: a different skin changes only the cost and
 the floating-point summation order). In ``--quick`` mode no cell run is made: the suite reuses
 seed 0 at 0.0762 from ``results/cell_convergence.json`` (default, dt/2, speed/2; the dt/2 run as
@@ -211,7 +211,8 @@ def _curve_error(ref, var):
 
 def cell_variants():
     """(name, dt, plate_speed, skin): the reference first, then one-at-a-time variations."""
-    from jaxseep.dem import CellConfig, NeighborSpec, load_cell
+    from jaxseep.dem import NeighborSpec
+    from jaxseep.cell import CellConfig, load_cell
 
     cfg = CellConfig()
     dt0, v0 = cfg.dt, 0.025
@@ -268,7 +269,7 @@ def _cell_rows(cell, variants, default_skin, compress):
 
 
 def run_cell():
-    from jaxseep.dem import CellConfig, compress, load_cell
+    from jaxseep.cell import CellConfig, compress, load_cell
 
     cfg = CellConfig()
     default_skin, variants = cell_variants()

@@ -1,12 +1,12 @@
-"""DEM ensemble throughput against batch size (issue 7): one compiled, batched call over ``B``
+"""DEM ensemble throughput against batch size: one compiled, batched call over ``B``
 cells against the same ``B`` cells one after another.
 
 The work: the default (paper's) cell, ``CellConfig()``: 155 membrane + 900 cytoplasm particles
 (1055 slots), members differing by seed (the 8 shipped cells) and kmp/kmm ratio (4 values), all
 32 (seed, ratio) pairs distinct. Each member is first relaxed at its own kmp with the plate at
-rest (``relax_time``, untimed, as :func:`jaxseep.dem.compress` does), then timed over the first
+rest (``relax_time``, untimed, as :func:`jaxseep.jc.compress` does), then timed over the first
 ``n_steps`` of its compression (plate at 0.025 µm/s, the exact seepage test and the plate force
-every 25 steps): the chunk :func:`jaxseep.dem.compress` runs. Every call restarts from the same
+every 25 steps): the chunk :func:`jaxseep.jc.compress` runs. Every call restarts from the same
 relaxed states, so every round does the same work. A fixed number of steps, not a run until
 seepage, so every member costs the same.
 
@@ -17,7 +17,7 @@ median; the relaxation window below: ``rounds - 1`` rounds, at least 2):
 - ``sequential``: the single-member compiled chunk, called for each member in turn.
 - ``batched``: one compiled call over the ensemble, ``compress_ensemble(batched=True)``'s chunk:
   the members advance together; when any member's table is stale, a ``lax.map`` over the
-  members rebuilds the stale ones only (``jaxseep.dem._cell._step_each``).
+  members rebuilds the stale ones only (``jaxseep.cell._step_each``).
 - ``batched_shared_rebuild``: the same with :func:`jaxseep.dem.step_batched` (the batched chunk
   before this suite): one un-batched rebuild ``cond`` taken when *any* member's table is stale,
   which then rebuilds *every* member's table, vmapped.
@@ -108,14 +108,14 @@ def _setup(n_members: int, n_intervals: int, relax_time: float, log=print, start
     import jax
     import jax.numpy as jnp
 
-    from jaxseep.dem import _cell as C
+    from jaxseep import cell as C
     from jaxseep.dem._driver import _compiled_init
     from jaxseep.dem._neighbors import build as build_neighbors
 
     config = C.CellConfig()
     pairs = members(n_members)
     cells = {s: C.load_cell(s, config) for s in sorted({s for s, _ in pairs})}
-    prepared = [C._prepare(cells[s], r, None, None) for s, r in pairs]
+    prepared = [C.prepare(cells[s], r, None, None) for s, r in pairs]
     scene = prepared[0][1]  # one static scene for the ensemble (as compress_ensemble)
     nm = config.n_membrane
     single = C._chunk_fn(scene, nm, n_intervals, CHECK_EVERY, False)
@@ -217,7 +217,7 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression",
     import jax.numpy as jnp
 
     from benchmarks._common import timeit_interleaved
-    from jaxseep.dem import _cell as C
+    from jaxseep import cell as C
 
     starts = setup["starts" if phase == "compression" else "starts_relaxation"][:b]
     single = setup["single"]
@@ -355,7 +355,7 @@ def _batched_rebuild_costs(phases, units):
 def _vmap_of_single(setup, n_steps):
     import jax
 
-    from jaxseep.dem import _cell as C
+    from jaxseep import cell as C
 
     scene, nm, n_int = setup["scene"], setup["nm"], n_steps // CHECK_EVERY
 
@@ -383,7 +383,7 @@ def _sharded_child(sizes, n_steps, rounds, relax_time, starts_file=None):
     import jax
 
     from benchmarks._common import timeit_interleaved
-    from jaxseep.dem import _cell as C
+    from jaxseep import cell as C
     from jaxseep.sweep import batch_mesh, shard_tree_batch
 
     setup = _setup(max(sizes), n_steps // CHECK_EVERY, relax_time, log=lambda m: None,

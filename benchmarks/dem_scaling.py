@@ -1,4 +1,4 @@
-"""DEM cost against particle count: neighbour list vs all pairs (issue 7).
+"""DEM cost against particle count: neighbour list vs all pairs.
 
 A 2D packing of cytoplasm-type disks (radius 0.35 µm, hexagonal lattice jittered, slightly
 overlapped) with linear contacts and global damping, velocity Verlet; steps per second after

@@ -1,6 +1,6 @@
-"""DEM engine speed: steps/s on a 1055-particle ring-and-cytoplasm system (issue 4).
+"""DEM engine speed: steps/s on a 1055-particle ring-and-cytoplasm system.
 
-The system is like the paper's cell (SPEC §2): 155 membrane particles (radius 0.15 µm) joined
+The system is like the paper's cell (docs/theory.md §2): 155 membrane particles (radius 0.15 µm) joined
 along a ring by the tensile law (5), 900 cytoplasm particles (radius 0.35 µm) hex-packed inside
 with a small overlap, linear contacts (15), a normal dashpot, global drag, a bottom wall and a
 top plate descending slowly. Timed: 1000 velocity-Verlet steps after compilation, float64 and

@@ -1,6 +1,6 @@
-"""DEM ensembles through the proxies (issue 6): seeds x kmp ratios in one jitted, vmapped call
+"""DEM ensembles through the proxies: seeds x kmp ratios in one jitted, vmapped call
 (:func:`jaxseep.sweep.sweep_cell`) against the same cells one after another
-(:func:`jaxseep.dem.run_proxies`), and the same ensemble sharded over 4 forced CPU devices
+(:func:`jaxseep.jc.run_proxies`), and the same ensemble sharded over 4 forced CPU devices
 (``XLA_FLAGS=--xla_force_host_platform_device_count=4``, a subprocess).
 
 Throughput in cell-steps per second (engine steps of one cell, relaxation included), best of
@@ -22,7 +22,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _SHARDED = """
 import json, time, jax
 jax.config.update("jax_enable_x64", True)
-from jaxseep.dem import CellConfig
+from jaxseep import cell as jc
+from jaxseep.cell import CellConfig
 from jaxseep.sweep import sweep_cell
 args = ({seeds}, {ratios})
 kw = dict(config=CellConfig.small(), **{kw})
@@ -41,8 +42,8 @@ def run(quick: bool = False, reps: int = 2) -> dict:
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import write_json
-    from jaxseep.dem import CellConfig, load_cell
-    from jaxseep.dem import _proxies as P
+    from jaxseep.cell import CellConfig, load_cell
+    from jaxseep import cell as P
     from jaxseep.sweep import sweep_cell
 
     seeds = [0, 1] if quick else [0, 1, 2, 3]

@@ -1,10 +1,10 @@
-"""Fit of an unstated DEM parameter to the paper's table of (kmp/kmm, ε*) (SPEC §2, issue 6).
+"""Fit of an unstated DEM parameter to the paper's table of (kmp/kmm, ε*) (docs/theory.md §2, issue 6).
 
 :func:`jaxseep.calibrate.fit_eps_table` fits the cytoplasm-cytoplasm contact stiffness
 ``k_cytoplasm`` (not given by the paper; the default cell uses 0.245 nN/µm^2) so that the
 event-time proxy of ε* matches the paper's six (kmp/kmm, ε*) pairs, through the package's optax
 loop (log space, Gauss-Newton steps from the windowed forward-mode derivatives and secants), then
-verifies the fitted value with the exact detector (a full :func:`jaxseep.dem.compress` of every
+verifies the fitted value with the exact detector (a full :func:`jaxseep.jc.compress` of every
 member). Default cell, the shipped protocol (plate 0.025 µm/s, dt 0.01 s), ``eps_max`` 0.8 (so a
 ratio may rise above the paper's 0.63).
 
@@ -47,7 +47,7 @@ def _figure(fit, ref, path):
     r = np.asarray(fit["ratios"])
     fig, ax = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
     a = ax[0]
-    a.plot(r, fit["targets"], "k^-", label="paper (SPEC §2)", zorder=5)
+    a.plot(r, fit["targets"], "k^-", label="paper (docs/theory.md §2)", zorder=5)
 
     def num(rows):
         return np.array([[np.nan if v is None else v for v in row] for row in rows], float)
@@ -93,8 +93,8 @@ def scaling_check(name: str = "proxies_fit_table", seed: int = 0, quick: bool = 
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import results_dir, write_json
-    from jaxseep.dem import CellConfig, load_cell
-    from jaxseep.dem import _proxies as P
+    from jaxseep.cell import CellConfig, load_cell
+    from jaxseep import cell as P
 
     path = results_dir(quick) / f"{name}.json"
     d = json.loads(path.read_text())
@@ -218,8 +218,8 @@ def others_check(name: str = "proxies_fit_table", seed: int = 0, ratio: float = 
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import results_dir, write_json
-    from jaxseep.dem import load_cell
-    from jaxseep.dem import _proxies as P
+    from jaxseep.cell import load_cell
+    from jaxseep import cell as P
 
     path = results_dir() / f"{name}.json"
     d = json.loads(path.read_text())
@@ -228,7 +228,7 @@ def others_check(name: str = "proxies_fit_table", seed: int = 0, ratio: float = 
     rows = [{"param": None, "value": None, "eps_exact": float(base.eps_exact)}]
     t0 = time.perf_counter()
     for pname in ("k_wall", "k_membrane"):
-        v0 = P._theta_values(setup, (pname,))[0]
+        v0 = P.theta_values(setup, (pname,))[0]
         for f in factors:
             res = P.run_proxies(setup, {pname: v0 * f})
             ex = float(res.eps_exact)
@@ -263,7 +263,7 @@ def run(quick: bool = False, steps: int = 3, seeds=(0,), init=None, name=None) -
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import log, results_dir, write_json
     from jaxseep.calibrate import fit_eps_table
-    from jaxseep.dem import PAPER_TABLE, CellConfig
+    from jaxseep.cell import PAPER_TABLE, CellConfig
 
     if quick:
         config, kw = CellConfig.small(), dict(plate_speed=0.25, eps_max=0.7)

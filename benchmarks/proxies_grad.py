@@ -1,9 +1,9 @@
-"""ε* proxies and gradients through the compression scan (issue 6): accuracy and cost.
+"""ε* proxies and gradients through the compression scan: accuracy and cost.
 
 On the reduced cell (``CellConfig.small()``, seed 0, plate at 0.25 µm/s) at three ratios of the
 paper's range (0.0593, 0.0667, 0.0762):
 
-- the event-time proxy against the exact ``ε*`` of :func:`jaxseep.dem.compress`;
+- the event-time proxy against the exact ``ε*`` of :func:`jaxseep.jc.compress`;
 - the windowed forward-mode derivative (``window=2`` chunks of 250 steps) of the event-time
   proxy with respect to kmp, kmm, Rm against central finite differences of the same windowed
   proxy (relative step 1e-7; 1e-5 and 1e-6 for kmp too: the windowed proxy is smooth only on
@@ -14,13 +14,13 @@ paper's range (0.0593, 0.0667, 0.0762):
 - float32: the same windowed derivative in single precision;
 - temperature: the proxy and its derivative at T = 0.003, 0.01, 0.03 µm;
 - the seed mean: the derivative of the event-time proxy averaged over 8 seeds of the reduced
-  cell at each ratio (:func:`jaxseep.dem.eps_proxy_grad_mean`), its standard error, the mean of
+  cell at each ratio (:func:`jaxseep.jc.eps_proxy_grad_mean`), its standard error, the mean of
   the members' central differences, and the secant of the mean exact ``ε*`` between ratios;
 - cost: a plain proxy run, a 3-parameter windowed forward gradient and a 3-parameter full-run
   forward gradient, timed interleaved in one process (best of ``reps``).
 
 ``--default`` adds the cost on the default cell (155 + 900 particles, the paper's plate speed),
-with the exact detector's plain run of the same cell (``dem.compress``) as a second reference.
+with the exact detector's plain run of the same cell (``jc.compress``) as a second reference.
 Writes ``results/proxies_grad.json``; ``--quick``: one ratio, no float32, no temperatures.
 """
 
@@ -52,7 +52,7 @@ def _timed(fn, reps):
 def cost(P, setup, reps=2, compress=None):
     """Best-of-``reps`` wall times (interleaved rounds) of a plain proxy run, a 3-parameter
     windowed and a full-run forward gradient; ``compress``: also the exact detector's run of
-    the same cell (``dem.compress``, no proxies) as a second reference."""
+    the same cell (``jc.compress``, no proxies) as a second reference."""
     names = ("kmp", "kmm", "rm")
     runs = {"plain": lambda: P.run_proxies(setup),
             "window_fwd3": lambda: P.eps_proxy_grad(setup, names, window=2),
@@ -77,7 +77,7 @@ def seed_mean(P, config, ratios, seeds, kw):
     """The seed-mean derivative d<ε_proxy>/dkmp (windowed, :func:`eps_proxy_grad_mean`) at each
     ratio over ``seeds``, its standard error, the mean of the members' central differences
     (same windows) and the mean exact ε* (whose secant between ratios is the recipe's trend)."""
-    from jaxseep.dem._cell import compress, load_cell
+    from jaxseep.cell import compress, load_cell
 
     cells = [load_cell(s, config) for s in seeds]
     rows = []
@@ -123,8 +123,8 @@ def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import results_dir, write_json
-    from jaxseep.dem import _proxies as P
-    from jaxseep.dem._cell import CellConfig, compress, load_cell
+    from jaxseep import cell as P
+    from jaxseep.cell import CellConfig, compress, load_cell
     from jaxseep.dem._state import cast_floats
 
     import json

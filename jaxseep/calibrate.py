@@ -6,7 +6,7 @@ gradients: the analytic solver) or any optax optimiser (e.g. ``optax.adam`` for 
 proxies). Each step is jitted; the loop stops when the loss or the step falls below tolerance.
 
 :func:`calibrate_max_seepage` is the analytic calibration: the value of one parameter for which
-max Fseep (SPEC §1) hits a target, refused up front when the target lies beyond the limit case
+max Fseep (docs/theory.md §1) hits a target, refused up front when the target lies beyond the limit case
 that bounds it (the rigid-contact limit (14) for ``kmp``, the rigid-membrane limit (12) for
 ``kmm``).
 """
@@ -24,7 +24,7 @@ import numpy as np
 import optax
 
 from jaxseep import analytic
-from jaxseep.analytic._params import check_law
+from jaxseep.analytic import check_law
 
 __all__ = ["FitResult", "fit", "calibrate_max_seepage", "EpsCalibration", "calibrate_eps_star",
            "TableFit", "fit_eps_table", "TABLE_PARAMS"]
@@ -204,8 +204,8 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     crossed. ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``dt``,
     ``check_every``, ...). ``tol``: stop when ``|eps_proxy - target| <= tol``.
     """
-    from jaxseep.dem import _proxies as P
-    from jaxseep.dem._cell import compress, load_cell
+    from jaxseep import cell as P
+    from jaxseep.cell import compress, load_cell
 
     if not (isinstance(target_eps, (int, float)) and 0 < target_eps < 0.95):
         raise ValueError(f"target_eps: must lie in (0, 0.95), got {target_eps!r}")
@@ -216,7 +216,7 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     ratio0 = 0.0762 if kmp_ratio is None else float(kmp_ratio)
     eps_max = setup_kw.pop("eps_max", min(0.95, target_eps + 0.25))
     setup = P.proxy_setup(cell, ratio0, eps_max=eps_max, **setup_kw)
-    start = P._theta_values(setup, (param,))[0]
+    start = P.theta_values(setup, (param,))[0]
     kmm = float(setup.params.kmm)
     trace: List[dict] = []
     last_slope = [None]  # d eps / d log(value) of the last run that crossed
@@ -352,7 +352,7 @@ class TableFit:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
-#: Parameters of :func:`fit_eps_table`: the stiffnesses the paper does not state (SPEC §2),
+#: Parameters of :func:`fit_eps_table`: the stiffnesses the paper does not state (docs/theory.md §2),
 #: fields of both :class:`jaxseep.dem.Params` and :class:`jaxseep.dem.CellConfig`.
 TABLE_PARAMS = ("k_cytoplasm", "k_membrane", "k_wall")
 
@@ -373,7 +373,7 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
                   log: Optional[Callable[[str], None]] = None, **setup_kw) -> TableFit:
     """Fit one unstated DEM parameter (``param``: ``k_cytoplasm`` by default, the
     cytoplasm-cytoplasm contact stiffness; ``k_membrane``, ``k_wall``) to a table of
-    ``(kmp/kmm, ε*)`` (default: the paper's, :data:`jaxseep.dem.PAPER_TABLE`, SPEC §2) over the
+    ``(kmp/kmm, ε*)`` (default: the paper's, :data:`jaxseep.dem.PAPER_TABLE`, docs/theory.md §2) over the
     cells of ``seeds`` (``config``: their :class:`~jaxseep.dem.CellConfig`, default the default
     cell), by :func:`fit` (optax, log space) on the mean over the (seed, ratio) members of
     ``(eps_proxy - target)^2``, then verified with the exact detector: a full
@@ -397,8 +397,8 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
     about three plain runs per member (the run that finds the crossing, the run up to the
     window, the differentiated window).
     """
-    from jaxseep.dem import _proxies as P
-    from jaxseep.dem._cell import PAPER_TABLE, CellConfig, compress, load_cell
+    from jaxseep import cell as P
+    from jaxseep.cell import PAPER_TABLE, CellConfig, compress, load_cell
 
     t0 = time.perf_counter()
     say = log or (lambda s: None)
@@ -434,7 +434,7 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
     config = CellConfig() if config is None else config
     cells = [load_cell(int(s), config) for s in seeds]
     setups = [[P.proxy_setup(c, r, eps_max=eps_max, **setup_kw) for r in ratios] for c in cells]
-    start = float(P._theta_values(setups[0][0], (param,))[0]) if init is None else float(init)
+    start = float(P.theta_values(setups[0][0], (param,))[0]) if init is None else float(init)
     tgt = np.asarray(targets, float)
     trace: List[dict] = []
     cache: Dict[float, tuple] = {}

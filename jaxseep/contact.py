@@ -1,6 +1,6 @@
 """Contact laws: the one implementation that the analytic solver and the DEM share.
 
-Every law here is a power law in the overlap ``a`` (SPEC §1):
+Every law here is a power law in the overlap ``a`` (docs/theory.md §1):
 
     Fmp = k * Reff**(2 - n) * a**n                     (15) for n = 1, (17) for n = 3/2
 

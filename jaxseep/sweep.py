@@ -22,14 +22,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from jaxseep.analytic import _solve
-from jaxseep.analytic._equilibrium import get_pore
-from jaxseep.analytic._params import Params, check_law, check_params
+from jaxseep import analytic
+from jaxseep.analytic import Params, check_law, check_params, get_pore
 
 __all__ = ["SweepResult", "batch_mesh", "shard_map_batch", "shard_tree_batch", "sweep_max_seepage",
            "sweep_cell"]
 
-_OUTPUTS = tuple(f for f in _solve.MaxSeepage._fields)
+_OUTPUTS = tuple(f for f in analytic.MaxSeepage._fields)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,90 +101,13 @@ class SweepResult:
     def plot(self, output: Optional[str] = None, ax=None, *, paper=None, **kwargs):
         """A line (one axis) or a log–log colour map (two axes) of ``values[output]``; for a DEM
         sweep (:func:`sweep_cell`), ``ε*`` against ``kmp/kmm``: each seed, the ensemble mean ±
-        std, held and seeped-before runs marked, and the paper's table (SPEC §2) overlaid when
+        std, held and seeped-before runs marked, and the paper's table (docs/theory.md §2) overlaid when
         the sweep used the paper's default cell (``paper``: None = that rule, False = never, or
         a ``{ratio: ε*}`` dict). ``output`` defaults to ``"force"`` (analytic) or
         ``"eps_star"`` (DEM)."""
-        from matplotlib.figure import Figure
+        from jaxseep.plots.sweep import sweep_figure
 
-        if self.is_cell_sweep:
-            return _plot_cell_sweep(self, output or "eps_star", ax=ax, paper=paper, **kwargs)
-        output = output or "force"
-        names = list(self.axes)
-        data = np.asarray(self.values[output], dtype=float)
-        if ax is None:  # a plain Figure, not registered with pyplot (shown once in notebooks)
-            fig = Figure(figsize=(5, 4), layout="constrained")
-            ax = fig.add_subplot()
-        else:
-            fig = ax.figure
-        if len(names) == 1:
-            ax.loglog(self.axes[names[0]], data, **kwargs)
-            ax.set_xlabel(names[0])
-            ax.set_ylabel(output)
-        elif len(names) == 2:
-            x, y = self.axes[names[1]], self.axes[names[0]]
-            mesh = ax.pcolormesh(x, y, np.log10(data), shading="auto", **kwargs)
-            ax.set_xscale("log")
-            ax.set_yscale("log")
-            ax.set_xlabel(names[1])
-            ax.set_ylabel(names[0])
-            fig.colorbar(mesh, ax=ax, label=f"log10 {output}")
-        else:
-            raise ValueError(f"output: can plot one or two swept axes, this sweep has {len(names)}")
-        return fig
-
-
-def _default_cell_digest() -> str:
-    from jaxseep.dem._cell import CellConfig
-
-    return CellConfig().digest()[:16]
-
-
-def _plot_cell_sweep(result: SweepResult, output: str, ax=None, paper=None, **kwargs):
-    """ε* (or a proxy) against kmp/kmm for a :func:`sweep_cell` result; see :meth:`SweepResult.plot`."""
-    from jaxseep.plots.cell import eps_star_table
-
-    ratios = np.asarray(result.axes["kmp_ratio"], float)
-    seeds = np.asarray(result.axes["seed"])
-    data = np.asarray(result.values[output], float)
-    stats = result.ensemble(output)
-    if paper is None:
-        paper = None if result.fixed.get("config") == _default_cell_digest() else False
-    order = np.argsort(ratios, kind="stable")
-    fig = eps_star_table(ratios[order], stats["mean"][order], stats["std"][order], paper=paper,
-                         ax=ax, **kwargs)
-    ax = fig.axes[0] if ax is None else ax
-    many = len(seeds) > 8
-    for i, s in enumerate(seeds):
-        color = "0.45" if many else f"C{1 + i % 9}"
-        ax.plot(ratios[order], data[i][order], "o", mfc="none", ms=5, mew=1.0, color=color,
-                alpha=0.8, label=("each seed" if i == 0 else None) if many else f"seed {s}")
-    before = np.asarray(result.values.get("seeped_before", np.zeros(data.shape, bool)), bool)
-    held = ~np.isfinite(data) & ~before
-    eps_max = result.fixed.get("eps_max")
-    if held.any() and eps_max is not None:
-        _, j = np.nonzero(held)
-        ax.plot(ratios[j], np.full(j.size, float(eps_max)), "^", color="0.3", ms=7, mfc="none",
-                label=f"held to ε = {eps_max:g} (ε* ≥ {eps_max:g})")
-    if before.any():
-        _, j = np.nonzero(before)
-        ax.plot(ratios[j], np.zeros(j.size), "x", color="C3", ms=7,
-                label="seeped before the compression")
-    ax.set_ylabel({"eps_star": "ε* (first seepage)", "eps_proxy": "ε* event-time proxy",
-                   "eps_margin": "ε* margin proxy"}.get(output, output))
-    from jaxseep.dem._cell import CellConfig
-
-    digest = result.fixed.get("config")
-    cell = ("default cell" if digest == _default_cell_digest() else
-            "small cell" if digest == CellConfig.small().digest()[:16] else f"cell {digest}")
-    bits = [cell, f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"]
-    if "law" in result.fixed:
-        bits.append(f"{result.fixed['law']} law")
-    if "plate_speed" in result.fixed:
-        bits.append(f"plate {result.fixed['plate_speed']:g} µm/s")
-    ax.set_title("DEM sweep: " + ", ".join(bits), fontsize=9)
-    ax.legend(fontsize=7, ncol=2 if len(seeds) > 3 else 1)
-    return fig
+        return sweep_figure(self, output, ax=ax, paper=paper, **kwargs)
 
 
 def _nan_to_none(obj):
@@ -227,7 +149,7 @@ def _axis(name, value):
 
 def sweep_max_seepage(*, kmp, kmm, rm, rp, law="linear", pore=2, outputs: Sequence[str] = ("force", "converged"),
                       devices: Optional[Sequence] = None) -> SweepResult:
-    """Max seepage force (SPEC §1) over the grid spanned by the 1D parameters; sharded batch.
+    """Max seepage force (docs/theory.md §1) over the grid spanned by the 1D parameters; sharded batch.
 
     Example: ``sweep_max_seepage(kmp=np.logspace(3, 7, 200), kmm=1e5, rm=1e-6,
     rp=np.linspace(0.2e-6, 3e-6, 100))`` returns ``values["force"]`` of shape ``(200, 100)``.
@@ -254,7 +176,7 @@ def sweep_max_seepage(*, kmp, kmm, rm, rp, law="linear", pore=2, outputs: Sequen
         import warnings
 
         warnings.warn(f"sweep_max_seepage: {int((~values['converged']).sum())} grid points did not converge",
-                      _solve.SeepageWarning, stacklevel=2)
+                      analytic.SeepageWarning, stacklevel=2)
     return SweepResult(axes=axes, values=values, fixed=fixed, devices=int(mesh.devices.size))
 
 
@@ -264,7 +186,7 @@ def _jitted_kernel(law, pore, outputs):
 
 
 def _kernel(kmp, kmm, rm, rp, *, law, pore, outputs):
-    m = _solve._max_seepage(Params(kmp, kmm, rm, rp), law, "auto", pore)
+    m = analytic.max_seepage(Params(kmp, kmm, rm, rp), law, pore=pore)
     return tuple(getattr(m, o) for o in outputs)
 
 
@@ -294,7 +216,7 @@ def shard_tree_batch(tree, mesh: Optional[Mesh] = None):
 
 def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None,
                devices: Optional[Sequence] = None, **setup_kw) -> SweepResult:
-    """``ε*`` of the cell (SPEC §2) over seeds x kmp/kmm ratios, every member in one jitted,
+    """``ε*`` of the cell (docs/theory.md §2) over seeds x kmp/kmm ratios, every member in one jitted,
     vmapped program (:func:`jaxseep.dem._proxies.run_ensemble`), the batch axis sharded over
     ``devices`` (default: all) with the one-axis ``"batch"`` mesh.
 
@@ -312,8 +234,8 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     import inspect
     import time
 
-    from jaxseep.dem import _proxies as P
-    from jaxseep.dem._cell import CellConfig, load_cell
+    from jaxseep import cell as P
+    from jaxseep.cell import CellConfig, load_cell
 
     seeds = [int(s) for s in seeds]
     ratios = _axis("kmp_ratios", kmp_ratios).reshape(-1)

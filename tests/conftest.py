@@ -3,7 +3,7 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# the CLI's persistent XLA cache stays off in-process (see jaxseep.dem._cell_cli)
+# the CLI's persistent XLA cache stays off in-process (see jaxseep.cli._common.enable_compile_cache)
 os.environ.setdefault("JAXSEEP_COMPILE_CACHE", "0")
 
 import jax  # noqa: E402

@@ -1,4 +1,4 @@
-"""DEM calibration (issue 6): ``jaxseep calibrate --target-eps`` on the reduced cell, fast plate."""
+"""DEM calibration: ``jaxseep calibrate --target-eps`` on the reduced cell, fast plate."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""Fit of an unstated DEM parameter to a (kmp/kmm, ε*) table (issue 6): reduced cell, fast plate,
+"""Fit of an unstated DEM parameter to a (kmp/kmm, ε*) table: reduced cell, fast plate,
 one seed, two ratios, one optimiser step."""
 
 import dataclasses
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from jaxseep.calibrate import TableFit, fit_eps_table
-from jaxseep.dem import CellConfig, compress, load_cell
-from jaxseep.dem import _proxies as P
+from jaxseep.cell import CellConfig, compress, load_cell
+from jaxseep import cell as P
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,4 +1,4 @@
-"""``jaxseep sweep --dem`` (issue 6): the CLI's DEM sweep is :func:`jaxseep.sweep.sweep_cell`,
+"""``jaxseep sweep --dem``: the CLI's DEM sweep is :func:`jaxseep.sweep.sweep_cell`,
 labelled, with the per-ratio ensemble statistics and the ε*-kmp/kmm figure; its errors are one
 line naming the option, exit 2, nothing written."""
 
@@ -85,8 +85,8 @@ def test_plot_is_written(swept):
 
 
 def test_text_table_lists_every_seed_and_the_paper(swept, capsys):
-    from jaxseep._sweep_cli import _print_table
-    from jaxseep.dem import PAPER_TABLE
+    from jaxseep.cli._sweep import _print_table
+    from jaxseep.cell import PAPER_TABLE
 
     _, direct, _ = swept
     _print_table(direct, direct.ensemble(), "default", dict(PAPER_TABLE))
@@ -116,7 +116,7 @@ def test_ensemble_counts_held_and_seeped_before_runs():
 
 
 def test_ratio_and_seed_lists():
-    from jaxseep._sweep_cli import _ratio_list, _seed_list
+    from jaxseep.cli._sweep import _ratio_list, _seed_list
 
     np.testing.assert_allclose(_ratio_list("0.0445:0.0762:4"), np.linspace(0.0445, 0.0762, 4))
     assert _ratio_list("0.0445,0.0593").tolist() == [0.0445, 0.0593]

@@ -1,4 +1,4 @@
-"""DEM ensembles in jaxseep.sweep (issue 6): seeds x ratios in one vmapped call, sharded."""
+"""DEM ensembles in jaxseep.sweep: seeds x ratios in one vmapped call, sharded."""
 
 import json
 import os
@@ -16,7 +16,7 @@ SCRIPT = """
 import json, sys
 import jax
 jax.config.update("jax_enable_x64", True)
-from jaxseep.dem import CellConfig
+from jaxseep.cell import CellConfig
 from jaxseep.sweep import sweep_cell
 r = sweep_cell({seeds}, {ratios}, config=CellConfig.small(), **{kw})
 print(json.dumps({{"devices": r.devices, "n_jax": len(jax.devices()),
@@ -26,15 +26,15 @@ print(json.dumps({{"devices": r.devices, "n_jax": len(jax.devices()),
 
 @pytest.fixture(scope="module")
 def unsharded():
-    from jaxseep.dem import CellConfig
+    from jaxseep.cell import CellConfig
     from jaxseep.sweep import sweep_cell
 
     return sweep_cell(SEEDS, RATIOS, config=CellConfig.small(), **KW)
 
 
 def test_ensemble_matches_one_run_at_a_time(unsharded):
-    from jaxseep.dem import CellConfig, load_cell
-    from jaxseep.dem import _proxies as P
+    from jaxseep.cell import CellConfig, load_cell
+    from jaxseep import cell as P
 
     r = unsharded
     assert r["eps_star"].shape == (2, 2) and list(r.axes) == ["seed", "kmp_ratio"]

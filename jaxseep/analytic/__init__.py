@@ -1,4 +1,4 @@
-"""The characteristic three-particle seepage event, SPEC §1 (paper Section 2).
+"""The characteristic three-particle seepage event (docs/theory.md §1, paper Section 2).
 
 Two membrane particles (radius ``Rm``) joined by the tensile law (5), a probe (radius ``Rp``)
 pushed into the gap between them; the contact law is linear (15), Hertzian (17) or a power law.
@@ -14,7 +14,8 @@ from jaxseep.analytic._curve import (
     seepage_curve,
 )
 from jaxseep.analytic._energy import energy_difference, force_difference, seepage_energy
-from jaxseep.analytic._params import Params
+from jaxseep.analytic._equilibrium import Pore, get_pore
+from jaxseep.analytic._params import Params, check_law, check_params
 from jaxseep.analytic._sensitivity import (
     Advice,
     RadiusOptimum,
@@ -61,4 +62,8 @@ __all__ = [
     "max_gain",
     "Advice",
     "advise",
+    "Pore",
+    "get_pore",
+    "check_law",
+    "check_params",
 ]

@@ -1,4 +1,4 @@
-"""Closed forms: the linear law's maximum and the two limits, SPEC (11)–(16), reduced units.
+"""Closed forms: the linear law's maximum and the two limits, docs/theory.md eq. (11)–(16), reduced units.
 
 Write ``U0 = (1 + r)/r0`` (``= R = 1 + Rp/Rm`` in 2D) and ``D = 1 + r - r0`` (``= r``). For the
 linear law (15), ``f = c a`` with ``c = k r/(1+r)``, the seepage force is

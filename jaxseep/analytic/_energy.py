@@ -1,6 +1,6 @@
 """The energy to push the probe through, ``∫_0^Yc Fseep dY``, and the law comparisons (18)–(19).
 
-Along the branch ``Fseep = 2 f Y / L`` (SPEC (3) with ``L = sqrt(Y^2 + (Rm + a_mm)^2)``), so
+Along the branch ``Fseep = 2 f Y / L`` (docs/theory.md eq. (3) with ``L = sqrt(Y^2 + (Rm + a_mm)^2)``), so
 
     ∫_0^Yc Fseep dY = ∫_0^{a_end} (f / L) (-d(Y^2)/da) da,
 
@@ -58,7 +58,7 @@ def _seepage_energy(params: Params, law: PowerLaw, pore: Pore = PAIR):
 def seepage_energy(params: Params, law="linear", *, pore=2):
     """Energy needed to push the probe through the membrane, ``∫_0^Yc Fseep dY`` [force x length].
 
-    Relevant for fast (inertial) probes; the maximum force for slow ones (SPEC §1).
+    Relevant for fast (inertial) probes; the maximum force for slow ones (docs/theory.md §1).
     """
     law = check_law(law)
     pore = get_pore(pore)

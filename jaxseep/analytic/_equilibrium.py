@@ -1,4 +1,4 @@
-"""Geometry and force balance along the equilibrium branch, SPEC (1)–(10), in reduced units.
+"""Geometry and force balance along the equilibrium branch, docs/theory.md eq. (1)–(10), in reduced units.
 
 Reduced units: lengths in ``Rm``, forces in ``kmm Rm^2``. With ``k = kmp/kmm``, ``r = Rp/Rm``,
 ``reff = r/(1+r)`` and ``f = Fmp/(kmm Rm^2) = law.force(k, reff, a)`` (the contact laws (15)/(17)

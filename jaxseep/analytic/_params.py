@@ -12,7 +12,7 @@ from jaxseep.contact import PowerLaw, get_law
 
 
 class Params(NamedTuple):
-    """Parameters of the three-particle seepage problem (SPEC §1), a pytree.
+    """Parameters of the three-particle seepage problem (docs/theory.md §1), a pytree.
 
     Attributes:
         kmp: probe–membrane contact stiffness [force/length^2] of (15)/(17).

@@ -1,6 +1,6 @@
 """Design sensitivities of the maximum seepage force: the paper's rules C1–C6 made quantitative.
 
-The elasticity of ``F = max Fseep`` (SPEC §1) with respect to a parameter ``x`` is
+The elasticity of ``F = max Fseep`` (docs/theory.md §1) with respect to a parameter ``x`` is
 ``e_x = d ln F / d ln x``: raising ``x`` by 1 % raises ``F`` by about ``e_x`` %. They come from
 forward-mode autodiff of :func:`max_seepage` (whose derivatives are exact: envelope theorem at the
 maximum), one ``jvp`` per parameter with tangent ``dx = x``.
@@ -113,7 +113,7 @@ def _sensitivity(params: Params, law, pore) -> Sensitivity:
 
 
 def sensitivity(params: Params, law="linear", *, pore=2) -> Sensitivity:
-    """Elasticities ``d ln(max Fseep) / d ln(x)`` for ``x`` in ``kmp, kmm, rm, rp`` (SPEC C1–C6).
+    """Elasticities ``d ln(max Fseep) / d ln(x)`` for ``x`` in ``kmp, kmm, rm, rp`` (claims C1–C6).
 
     Raising ``x`` by a small fraction ``δ`` raises max Fseep by about ``e_x δ``. They obey
     ``e_kmp + e_kmm = 1`` and ``e_rm + e_rp = 2`` (Euler's theorem for the homogeneity of

@@ -1,4 +1,4 @@
-"""The maximum seepage force, SPEC §1: located as the root of ``dFseep/da_mp``.
+"""The maximum seepage force, docs/theory.md §1: located as the root of ``dFseep/da_mp``.
 
 Public entry points validate concrete inputs (``ValueError`` naming the field), then call jitted,
 elementwise-vectorised kernels: one call solves any batch of ``Params``. Derivatives with respect
@@ -28,7 +28,7 @@ class SeepageWarning(RuntimeWarning):
 
 
 class MaxSeepage(NamedTuple):
-    """The configuration of maximum seepage force (SPEC §1), in the units of the inputs.
+    """The configuration of maximum seepage force (docs/theory.md §1), in the units of the inputs.
 
     Attributes:
         force: max Fseep [force]: a constant push larger than this makes the probe seep.
@@ -147,7 +147,7 @@ def _max_seepage(params: Params, law: PowerLaw, method: str, pore: Pore = PAIR) 
 
 
 def max_seepage(params: Params, law="linear", *, method: str = "auto", pore=2) -> MaxSeepage:
-    """Maximum seepage force of the three-particle problem and the configuration there, SPEC §1.
+    """Maximum seepage force of the three-particle problem and the configuration there, docs/theory.md §1.
 
     The maximum of ``Fseep(a_mp)`` along the branch (8)–(10) is the root of ``dFseep/da_mp``
     (``_equilibrium.stationarity``, derivatives of the contact law by autodiff), found by a

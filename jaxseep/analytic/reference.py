@@ -1,4 +1,4 @@
-"""High-precision reference for the three-particle problem, straight from SPEC (8)–(10), in mpmath.
+"""High-precision reference for the three-particle problem, straight from docs/theory.md eq. (8)–(10), in mpmath.
 
 Independent of the JAX solver: it evaluates the paper's equations literally, locates the end of
 the branch by bracketed root finding on ``Y^2`` and the maximum by bracketed root finding on the

@@ -1,8 +1,8 @@
-"""Seepage detection (SPEC §1-§2).
+"""Seepage detection (docs/theory.md §1-§2).
 
-A seepage event is the three-particle event of SPEC §1 at one membrane gap: for a cytoplasm
-particle ``p`` near the segment between ring neighbours ``i`` and ``i+1``, its signed distance
-to the line through their centres is the ``Y`` of SPEC §1, and seepage is ``Y`` reaching 0.
+A seepage event is the three-particle event of docs/theory.md §1 at one membrane gap: for a
+particle ``p`` near the segment between membrane particles ``i`` and ``j``, its signed distance
+to the line through their centres is the ``Y`` of §1, and seepage is ``Y`` reaching 0.
 This module holds that exact test (2D) and the stopping rules the three-particle protocol uses;
 the cell experiment extends it to the whole ring.
 """
@@ -15,19 +15,27 @@ import jax.numpy as jnp
 
 from jaxseep.dem._forces import load_magnitude
 
-__all__ = ["gap_signed_distance", "ProbeSeeped", "HeldOrSeeped", "in_equilibrium"]
+__all__ = ["line_signed_distance", "gap_signed_distance", "ProbeSeeped", "HeldOrSeeped", "in_equilibrium"]
+
+
+def line_signed_distance(ax, ay, bx, by, px, py):
+    """Signed distance [µm] of the points ``(px, py)`` to the lines through ``(ax, ay)`` and
+    ``(bx, by)`` (2D, arrays broadcast together): positive on the left of ``a -> b``. This is
+    the ``Y`` of docs/theory.md §1 for the gap ``a, b`` and the probe ``p``; ``Y <= 0`` is
+    seepage. The one implementation of ``Y``: every detector and proxy calls it."""
+    ex, ey = bx - ax, by - ay
+    cross = ex * (py - ay) - ey * (px - ax)
+    return cross / jnp.sqrt(ex * ex + ey * ey)
 
 
 def gap_signed_distance(pos, i, j, p):
-    """Signed distance [µm] of the centre of particle ``p`` to the line through the centres of
-    ``i`` and ``j`` (2D): positive on the left of ``i -> j``. This is SPEC §1's ``Y`` for the gap
-    between membrane particles ``i`` and ``j`` and the probe ``p``; ``Y <= 0`` is seepage."""
+    """:func:`line_signed_distance` of the centre of particle ``p`` to the line through the
+    centres of ``i`` and ``j`` (``pos``: the state's two coordinate arrays)."""
     if len(pos) != 2:
         raise ValueError(f"gap_signed_distance: defined in 2D, got {len(pos)} axes")
     x, y = pos
-    ex, ey = x[..., j] - x[..., i], y[..., j] - y[..., i]
-    cross = ex * (y[..., p] - y[..., i]) - ey * (x[..., p] - x[..., i])
-    return cross / jnp.sqrt(ex * ex + ey * ey)
+    return line_signed_distance(x[..., i], y[..., i], x[..., j], y[..., j], x[..., p],
+                                y[..., p])
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,11 +23,23 @@ import numpy as np
 from jaxseep.dem import _integrate
 from jaxseep.dem._integrate import FLAG_OVERFLOW, describe_flags
 
-__all__ = ["SimulationError", "RunResult", "simulate", "run"]
+__all__ = ["SimulationError", "RunResult", "simulate", "run", "grow_neighbors",
+           "raise_for_flags", "rerun_on_overflow"]
 
 
 class SimulationError(ValueError):
     """A run went wrong (instability, unrecoverable overflow, undecided question)."""
+
+
+def raise_for_flags(flags, what: str, hint: str = "reduce dt") -> None:
+    """The one place step flags become an error: raise :class:`SimulationError` when any bit of
+    ``flags`` (an int, or an array of per-member flags, reduced by OR) other than
+    :attr:`Flag.OVERFLOW <jaxseep.dem.Flag>` is set, naming ``what`` ran, each bit's message
+    and ``hint``."""
+    bits = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(flags)).astype(np.int64)))
+    bits &= ~int(FLAG_OVERFLOW)
+    if bits:
+        raise SimulationError(f"{what} unstable ({describe_flags(bits)}); {hint}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,16 +158,35 @@ def _allocate(scene, params, state, batched, max_reallocations):
         state0, nbrs = _compiled_init(scene, batched)(params, state)
         if scene.neighbors is None or not bool(np.any(np.asarray(nbrs.overflow))):
             return scene, state0, nbrs, reallocations
-        scene = _grow(scene, nbrs)
+        scene = grow_neighbors(scene, nbrs)
         reallocations += 1
         if reallocations > max_reallocations:
             raise SimulationError("neighbour list: capacity still overflowing after "
                                   f"{max_reallocations} reallocations")
 
 
-def _grow(scene, nbrs):
-    spec = scene.neighbors.grown_for(nbrs)
-    return scene.replace(neighbors=spec)
+def grow_neighbors(scene, counts):
+    """``scene`` with neighbour capacities grown to hold the largest counts seen in ``counts``
+    (a :class:`NeighborList` or any object with ``max_count``, ``max_cell``, ``max_half``)."""
+    return scene.replace(neighbors=scene.neighbors.grown_for(counts))
+
+
+def rerun_on_overflow(call: Callable, scene, *, max_reallocations: int = 8):
+    """The one grow-and-rerun loop of every compiled run that owns a neighbour table.
+
+    ``call(scene) -> (out, flags, counts)`` runs a compiled program for ``scene``; while
+    ``flags`` (an int or per-member array) has :attr:`Flag.OVERFLOW <jaxseep.dem.Flag>` set, the
+    capacities grow to ``counts`` (:func:`grow_neighbors`) and ``call`` runs again, at most
+    ``max_reallocations`` times (then :class:`SimulationError`). Returns ``(scene, out,
+    flags)``, ``flags`` reduced by OR over the members (an int)."""
+    for _ in range(max_reallocations + 1):
+        out, flags, counts = call(scene)
+        bits = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(flags)).astype(np.int64)))
+        if not bits & FLAG_OVERFLOW:
+            return scene, out, bits
+        scene = grow_neighbors(scene, counts)
+    raise SimulationError("neighbour list: capacity still overflowing after "
+                          f"{max_reallocations} reallocations")
 
 
 def run(scene, params, state, n_steps: int, *, until: Optional[Callable] = None,
@@ -210,19 +241,17 @@ def run(scene, params, state, n_steps: int, *, until: Optional[Callable] = None,
             flags_all = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(flags))))
             if not flags_all & FLAG_OVERFLOW:
                 break
-            scene = _grow(scene, out_nbrs)  # rerun the chunk from its start, larger capacity
+            scene = grow_neighbors(scene, out_nbrs)  # rerun the chunk from its start, larger capacity
             reallocations += 1
             if reallocations > max_reallocations:
                 raise SimulationError("neighbour list: capacity still overflowing after "
                                       f"{max_reallocations} reallocations")
             scene, state, nbrs, _ = _allocate(scene, params, state, batched, max_reallocations)
-        if flags_all:
-            t_end = float(np.max(np.asarray(out_state.time)))
-            raise SimulationError(
-                f"simulation unstable ({describe_flags(flags_all)}) during steps "
-                f"{steps}..{steps + n} (t <= {t_end:.6g} s); reduce dt (now "
-                f"{float(np.max(np.asarray(params.dt))):.6g} s) or check the stiffnesses, "
-                f"masses and damping")
+        t_end = float(np.max(np.asarray(out_state.time)))
+        raise_for_flags(flags_all, f"simulation during steps {steps}..{steps + n} "
+                        f"(t <= {t_end:.6g} s)", f"reduce dt (now "
+                        f"{float(np.max(np.asarray(params.dt))):.6g} s) or check the "
+                        "stiffnesses, masses and damping")
         state, nbrs, done = out_state, out_nbrs, out_done
         steps += n
         chunks += 1

@@ -247,7 +247,7 @@ def plate_force(scene, params, state):
 
 
 def adhesion_force(scene, params, state):
-    """Adhesion of membrane particles to the bottom wall (SPEC §2): a linear attraction
+    """Adhesion of membrane particles to the bottom wall (docs/theory.md §2): a linear attraction
     ``-adhesion_k * gap`` for a surface gap ``0 < gap < adhesion_cutoff`` above the wall,
     zero otherwise (in contact the wall's contact law acts). Along ``Scene.wall_axis``."""
     y = state.pos[scene.wall_axis]

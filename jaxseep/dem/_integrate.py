@@ -15,6 +15,7 @@ driver turns into errors naming what went wrong.
 
 from __future__ import annotations
 
+import enum
 import functools
 
 import jax
@@ -23,24 +24,36 @@ import jax.numpy as jnp
 from jaxseep.dem import _neighbors
 from jaxseep.dem._forces import _kind_stiffness, _pairs, masses, total_force
 
-__all__ = ["FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "step", "step_batched",
-           "initialize",
-           "critical_dt", "check_time_step", "describe_flags"]
+__all__ = ["Flag", "FLAG_NONFINITE", "FLAG_RUNAWAY", "FLAG_OVERFLOW", "step", "step_batched",
+           "step_each", "initialize", "critical_dt", "check_time_step", "describe_flags"]
 
-FLAG_NONFINITE = 1  #: a position or force became NaN or infinite
-FLAG_RUNAWAY = 2  #: a particle moved more than its own radius in one step
-FLAG_OVERFLOW = 4  #: the neighbour list or its cell grid ran out of capacity
+
+class Flag(enum.IntFlag):
+    """The health bits a step returns (``int32`` inside ``jit``; 0 when healthy). Each member
+    carries its message (:attr:`message`); :func:`describe_flags` joins them and
+    :func:`jaxseep.dem.raise_for_flags` is the one place they become an error."""
+
+    NONFINITE = 1  #: a position or force became NaN or infinite
+    RUNAWAY = 2  #: a particle moved more than its own radius in one step
+    OVERFLOW = 4  #: the neighbour list or its cell grid ran out of capacity
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+
+_MESSAGES = {Flag.NONFINITE: "non-finite positions or forces",
+             Flag.RUNAWAY: "a particle moved more than its radius in one step",
+             Flag.OVERFLOW: "neighbour-list overflow"}
+
+FLAG_NONFINITE = Flag.NONFINITE
+FLAG_RUNAWAY = Flag.RUNAWAY
+FLAG_OVERFLOW = Flag.OVERFLOW
 
 
 def describe_flags(flags: int) -> str:
-    names = []
-    if flags & FLAG_NONFINITE:
-        names.append("non-finite positions or forces")
-    if flags & FLAG_RUNAWAY:
-        names.append("a particle moved more than its radius in one step")
-    if flags & FLAG_OVERFLOW:
-        names.append("neighbour-list overflow")
-    return ", ".join(names) or "none"
+    """The messages of the bits set in ``flags``, joined (``"none"`` for 0)."""
+    return ", ".join(m.message for m in Flag if int(flags) & m) or "none"
 
 
 def initialize(scene, params, state, nbrs=None):
@@ -120,6 +133,28 @@ def step_batched(scene, params, state, nbrs):
     step). Returns per-member flags."""
     moved, vel = jax.vmap(lambda p, s: _advance(scene, p, s))(params, state)
     nbrs = _neighbors.update_batched(scene.neighbors, nbrs, moved)
+    new, flags = jax.vmap(lambda p, s, m, v, nb: _complete(scene, p, s, m, v, nb))(
+        params, state, moved, vel, nbrs)
+    return new, nbrs, flags
+
+
+def step_each(scene, params, state, nbrs):
+    """:func:`step_batched` with the neighbour lists updated member by member: when any
+    member's table is stale, a ``lax.map`` over the members rebuilds the stale ones only (a
+    real ``cond`` per member, not vmapped), so each member rebuilds exactly when it would alone
+    (the same tables as the single-member run) and each table costs one single-member build,
+    where :func:`step_batched` rebuilds every member's table when any needs one."""
+    spec = scene.neighbors
+    moved, vel = jax.vmap(lambda p, s: _advance(scene, p, s))(params, state)
+    if spec is not None:
+        stale = jax.vmap(lambda nb, s: _neighbors.is_stale(spec, nb, s))(nbrs, moved)
+
+        def one(args):
+            nb, s, st = args
+            return jax.lax.cond(st, lambda: _neighbors.rebuild(spec, nb, s), lambda: nb)
+
+        nbrs = jax.lax.cond(jnp.any(stale), lambda: jax.lax.map(one, (nbrs, moved, stale)),
+                            lambda: nbrs)
     new, flags = jax.vmap(lambda p, s, m, v, nb: _complete(scene, p, s, m, v, nb))(
         params, state, moved, vel, nbrs)
     return new, nbrs, flags

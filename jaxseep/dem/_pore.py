@@ -1,4 +1,4 @@
-"""The 3D pore scene (issue 8): a probe pushed through a ring of ``n`` membrane particles.
+"""The 3D pore scene: a probe pushed through a ring of ``n`` membrane particles.
 
 The DEM counterpart of ``analytic.max_seepage(params, law, pore=n)``: ``n`` membrane particles of
 radius ``Rm`` touching their neighbours, centres on a circle of radius ``r0 = Rm/sin(pi/n)`` in

@@ -1,6 +1,6 @@
 """Measurement protocols built on the driver.
 
-:func:`three_particle_seepage` measures the seepage force of SPEC §1 — the largest constant push
+:func:`three_particle_seepage` measures the seepage force of docs/theory.md §1 — the largest constant push
 at which the probe is still held — by quasi-static overdamped simulation of the
 :func:`~jaxseep.dem.three_particle` scene, without using the analytic solution:
 
@@ -15,7 +15,7 @@ at which the probe is still held — by quasi-static overdamped simulation of th
 Quasi-static by construction: each load is held until the dynamics has decided, so no ramp-rate
 lag enters (a ramped load overshoots the maximum by a term ~ rate^(2/3)). Overdamped gradient
 dynamics from the previous equilibrium cannot jump over a stable equilibrium, so "held" means
-that the equilibrium branch of SPEC §1 exists at that load.
+that the equilibrium branch of docs/theory.md §1 exists at that load.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ class SeepageMeasurement:
 
     ``force``: midpoint of the final bracket [nN]; ``force_held`` / ``force_seeped``: the largest
     load held and the smallest load that seeped; ``y``, ``a_mp``, ``a_mm``: geometry of the
-    held equilibrium at ``force_held`` (SPEC (1), µm); ``steps``: time steps advanced (batched
+    held equilibrium at ``force_held`` (docs/theory.md eq. (1), µm); ``steps``: time steps advanced (batched
     holds count once); ``holds``: loads simulated; ``wall_time_s``.
     """
 

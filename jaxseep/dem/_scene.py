@@ -125,7 +125,7 @@ class Params:
     - ``plate_y0`` [µm], ``plate_speed`` [µm/s]: top plate at ``plate_y0 - plate_speed t``.
     - ``adhesion_k`` [nN/µm], ``adhesion_cutoff`` [µm]: membrane particles whose surface lies
       between 0 and ``adhesion_cutoff`` above the wall are pulled towards it with
-      ``adhesion_k * gap`` (SPEC §2: 1e-11 N/µm = 1e-2 nN/µm, cut-off 0.3 µm).
+      ``adhesion_k * gap`` (docs/theory.md §2: 1e-11 N/µm = 1e-2 nN/µm, cut-off 0.3 µm).
     - ``growth_rate`` [µm/s]: radius growth rate up to ``State.radius_target``.
     - ``load0`` [nN], ``load_rate`` [nN/s]: applied load ``load0 + load_rate t``.
     - ``dt`` [s]: time step.

@@ -3,11 +3,11 @@
 Coordinates, velocities and forces are *tuples of per-axis arrays* ``(x, y)`` in 2D or
 ``(x, y, z)`` in 3D, each of shape ``(N,)`` (a leading batch axis is allowed for vmapped
 ensembles). On CPU this layout was measured 3-7x faster than an ``(N, dim)`` array gathered by
-a neighbour index (issue 4), and it makes every formula dimension-generic: a sum over axes is
+a neighbour index, and it makes every formula dimension-generic: a sum over axes is
 a Python loop of length ``dim`` unrolled at trace time.
 
 Units (the engine is unit-agnostic; the package documents and uses one system): length µm,
-time s, force nN. Stiffnesses of the contact and tensile laws (SPEC (5), (15), (17)) are then in
+time s, force nN. Stiffnesses of the contact and tensile laws (docs/theory.md eq. (5), (15), (17)) are then in
 nN/µm^2 (1 nN/µm^2 = 1e3 N/m^2, so the paper's 1e5 N/m^2 is 100 nN/µm^2), linear springs in
 nN/µm, drag coefficients in nN s/µm, masses in nN s^2/µm (= 1e-3 kg) and densities in
 nN s^2/µm^(dim+1).
@@ -51,7 +51,7 @@ class State:
     - ``ptype`` (N,) int32: ``MEMBRANE`` or ``CYTOPLASM``.
     - ``alive`` (N,) bool: inactive particles (preallocated for division) feel and exert nothing.
     - ``mobile`` per axis, 0/1: 0 clamps that coordinate (e.g. the membrane particles of the
-      three-particle scene are held on the x axis, SPEC §1).
+      three-particle scene are held on the x axis, docs/theory.md §1).
     - ``load_dir`` per axis: the applied external load on particle i is
       ``load(t) * load_dir[a][i]`` with ``load(t) = load0 + load_rate t`` (scene term ``load``).
     - ``bond_partner`` (n_bonded, B) int32: ring neighbours of the bonded particles

@@ -6,8 +6,8 @@ user metadata (JSON) and a SHA-256 digest of all arrays. :func:`load_state` refu
 is not a jaxseep checkpoint, is truncated or corrupt (digest mismatch), or does not match the
 expected particle count, dimension or metadata, with a ``ValueError`` saying which.
 
-Cells and compression checkpoints (the cell experiment, :mod:`jaxseep.dem._cell`) use a general
-verified container, :func:`save_npz` / :func:`load_npz`: an ``.npz`` whose ``__header__`` entry
+Files of experiments (the cells and compression checkpoints of :mod:`jaxseep.cell`) use a
+general verified container, :func:`save_npz` / :func:`load_npz`: an ``.npz`` whose ``__header__`` entry
 is a JSON document with the file ``kind`` (``"cell"`` or ``"checkpoint"``), the format version,
 the metadata that must match for the file to be used (for a cell: the recipe's digest and the
 seed; for a checkpoint: the run's settings), the arrays' shapes and dtypes and the SHA-256 of
@@ -38,8 +38,7 @@ import numpy as np
 from jaxseep.dem._state import MEMBRANE, State
 
 __all__ = ["save_state", "load_state", "write_xyz", "CheckpointError", "save_npz", "load_npz",
-           "save_cell", "load_cell", "save_checkpoint", "load_checkpoint", "write_xyz_frames",
-           "read_xyz", "FORMAT_VERSION"]
+           "flatten_tree", "unflatten_tree", "write_xyz_frames", "read_xyz", "FORMAT_VERSION"]
 
 _FORMAT = "jaxseep.dem.state/1"
 _PER_AXIS = ("pos", "vel", "force", "mobile", "load_dir")
@@ -144,7 +143,7 @@ def write_xyz(path, state: State, *, append: bool = True, comment: str = "") -> 
         fh.write("\n".join(lines) + "\n")
 
 
-# --- verified npz container, cells and compression checkpoints (the cell experiment) ------
+# --- the verified npz container ------------------------------------------------------------
 
 FORMAT_VERSION = 1
 
@@ -224,12 +223,16 @@ def _norm(v):
     return json.loads(json.dumps(v))
 
 
-def _flatten(prefix: str, tree) -> dict:
+def flatten_tree(prefix: str, tree) -> dict:
+    """Leaves of ``tree`` as numpy arrays, named ``prefix`` + their key path."""
     leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
     return {prefix + jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
 
 
-def _unflatten(prefix: str, arrays: dict, like, path, strict_dtype: bool = True):
+def unflatten_tree(prefix: str, arrays: dict, like, path, strict_dtype: bool = True):
+    """The inverse of :func:`flatten_tree`, shaped like ``like``: every array must be there with
+    ``like``'s shape (and dtype, when ``strict_dtype``), else :class:`CheckpointError` naming
+    ``path`` and the array."""
     leaves, treedef = jax.tree_util.tree_flatten_with_path(like)
     out = []
     for p, leaf in leaves:
@@ -243,112 +246,6 @@ def _unflatten(prefix: str, arrays: dict, like, path, strict_dtype: bool = True)
                                   f"run needs {ref.shape} {ref.dtype}")
         out.append(jax.numpy.asarray(a))
     return jax.tree_util.tree_unflatten(treedef, out)
-
-
-# --- cells -------------------------------------------------------------------------------------
-
-
-def save_cell(path, cell) -> Path:
-    """Write an initialised :class:`~jaxseep.dem.Cell` (state, stages, measurements)."""
-    meta = {"config": cell.config.digest(), "seed": cell.seed,
-            "config_fields": cell.config.as_dict(),
-            "summary": {k: cell.summary()[k] for k in ("diameter", "width", "membrane_tension",
-                                                       "min_bond_force", "cytoplasm_pressure",
-                                                       "mean_cc_overlap", "leaked")},
-            "steps": cell.steps, "wall_time_s": cell.wall_time_s,
-            "stages": list(cell.stages)}
-    arrays = _flatten("state", cell.state)
-    for k, name in enumerate(cell.stages):
-        x, y, r, alive = cell.stages[name]
-        arrays[f"stage{k}_xyr"] = np.stack([x, y, r]).astype(np.float32)
-        arrays[f"stage{k}_alive"] = np.asarray(alive, bool)
-    return save_npz(path, "cell", meta, arrays)
-
-
-def load_cell(path, *, config=None, seed: Optional[int] = None):
-    """Read a cell written by :func:`save_cell`; ``config`` and ``seed``, if given, must match
-    the file's (else :class:`CheckpointError`)."""
-    from jaxseep.dem._cell import Cell, CellConfig, _initial_state
-
-    expect = {}
-    if config is not None:
-        expect["config"] = config.digest()
-    if seed is not None:
-        expect["seed"] = int(seed)
-    meta, arrays = load_npz(path, "cell", expect)
-    cfg = CellConfig(**meta["config_fields"])
-    if cfg.digest() != meta["config"]:
-        raise CheckpointError(f"{path}: the stored recipe does not match its digest")
-    like, _ = _initial_state_like(cfg)
-    # cells are stored in float64; without jax_enable_x64 they load as float32 (not bit exact)
-    state = _unflatten("state", arrays, like, path, strict_dtype=False)
-    stages = {}
-    for k, name in enumerate(meta["stages"]):
-        xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
-        stages[name] = (xyr[0], xyr[1], xyr[2], arrays[f"stage{k}_alive"])
-    return Cell(config=cfg, seed=int(meta["seed"]), state=state, stages=stages,
-                steps=int(meta.get("steps", 0)), wall_time_s=0.0, **meta["summary"])
-
-
-def _initial_state_like(cfg):
-    """A state of the right structure, shapes and dtypes for ``cfg`` (no random placement)."""
-    import jax.numpy as jnp
-
-    from jaxseep.dem._state import CYTOPLASM, MEMBRANE, make_state
-
-    nm, n = cfg.n_membrane, cfg.n
-    zeros = np.zeros(n)
-    ptype = np.concatenate([np.full(nm, MEMBRANE), np.full(n - nm, CYTOPLASM)])
-    ring = np.arange(nm)
-    partners = np.stack([(ring - 1) % nm, (ring + 1) % nm], axis=1)
-    st = make_state((jnp.asarray(zeros), jnp.asarray(zeros)), np.ones(n), ptype,
-                    bond_partner=partners, bond_rest=np.ones((nm, 2)),
-                    mobile=(np.ones(n), np.ones(n)))
-    return st, None
-
-
-# --- checkpoints -------------------------------------------------------------------------------
-
-
-def save_checkpoint(path, *, meta, scene, state, nbrs, params, done, count, records,
-                    relax_steps) -> Path:
-    """Save a compression in progress (after a compiled chunk): everything needed to continue
-    it exactly."""
-    spec = dataclasses.asdict(scene.neighbors)
-    arrays = {}
-    arrays.update(_flatten("state", state))
-    arrays.update(_flatten("nbrs", nbrs))
-    arrays.update(_flatten("params", params))
-    arrays["done"] = np.asarray(done)
-    arrays["count"] = np.asarray(count)
-    cat = [np.concatenate([r[k] for r in records]) for k in range(7)]
-    for k, a in enumerate(cat):
-        arrays[f"rec{k}"] = a
-    header = dict(meta, neighbors=spec, relax_steps=int(relax_steps))
-    return save_npz(path, "checkpoint", header, arrays)
-
-
-def load_checkpoint(path, *, meta, like_state, scene):
-    """Read a checkpoint of the run described by ``meta`` (every key must match). Returns
-    ``(scene, state, nbrs, params, (done, count, records), relax_steps)``."""
-    from jaxseep.dem._neighbors import NeighborSpec
-    from jaxseep.dem._neighbors import build as build_neighbors
-    from jaxseep.dem._scene import Params
-
-    fmeta, arrays = load_npz(path, "checkpoint", meta)
-    spec_d = dict(fmeta["neighbors"])
-    spec_d["origin"] = tuple(spec_d["origin"])
-    spec_d["shape"] = tuple(spec_d["shape"])
-    spec = NeighborSpec(**spec_d)
-    scene = scene.replace(neighbors=spec)
-    state = _unflatten("state", arrays, like_state, path)
-    nbrs = _unflatten("nbrs", arrays, build_neighbors(spec, state), path)
-    like_params = jax.tree.map(lambda x: np.asarray(x, np.asarray(like_state.radius).dtype),
-                               Params())
-    params = _unflatten("params", arrays, like_params, path)
-    records = [tuple(arrays[f"rec{k}"] for k in range(7))]
-    start = (jax.numpy.asarray(arrays["done"]), jax.numpy.asarray(arrays["count"]), records)
-    return scene, state, nbrs, params, start, int(fmeta["relax_steps"])
 
 
 # --- extended XYZ ------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """Ready-made scenes: ``(scene, params, state)`` triples.
 
-``three_particle`` is the validation scene of SPEC §1: it is the analytic model, simulated.
+``three_particle`` is the validation scene of docs/theory.md §1: it is the analytic model, simulated.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def _check_positive(name, value):
 
 def three_particle(kmp, kmm, rm, rp, law="linear", *, integrator="overdamped", drag=None,
                    density=None, dt_safety=0.5):
-    """The three-particle seepage scene of SPEC §1 (2D).
+    """The three-particle seepage scene of docs/theory.md §1 (2D).
 
     Membrane particles 0 and 1 (radius ``rm``) at ``(-rm, 0)`` and ``(rm, 0)``, touching, joined
     by the tensile law (5) (rest length ``2 rm``: ``a_mm`` is half the extension) and held on the

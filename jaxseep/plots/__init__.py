@@ -1,4 +1,4 @@
-"""The paper's figures 3–9, reproduced from the analytic solver (SPEC §1).
+"""The paper's figures 3–9, reproduced from the analytic solver (docs/theory.md §1).
 
 Each ``figN`` returns a :class:`matplotlib.figure.Figure` (not registered with pyplot: show it in
 a notebook by leaving it as a cell's value, restyle its axes, or save it); every family of curves

@@ -1,4 +1,4 @@
-"""3D pores (issue 8): the paper's Fig. 3e/f for a probe squeezing through a ring of n particles.
+"""3D pores: the paper's Fig. 3e/f for a probe squeezing through a ring of n particles.
 
 ``n = 2`` is the paper's 2D pair; ``n = 3`` the triangle of a triangulated membrane, ``n = 4`` a
 square, ``n = 6`` a hexagon. Normalised by ``Rm`` and ``kmm``; the dotted verticals of panel a)

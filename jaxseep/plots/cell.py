@@ -1,4 +1,4 @@
-"""Figures of the cell experiment (SPEC §2, the paper's Figs. 10 and 11).
+"""Figures of the cell experiment (docs/theory.md §2, the paper's Figs. 10 and 11).
 
 - :func:`snapshot`: the cell as drawn circles, cytoplasm coloured by the load of its contacts
   (the paper's "net contact force on each particle, darker for higher forces"), membrane in
@@ -69,7 +69,7 @@ def snapshot(result, *, title=None, figsize=None):
 
     The colour scale runs from the 2nd to the 99.5th percentile of the cytoplasm's contact
     loads (darker: higher), so that the load pattern shows."""
-    from jaxseep.dem._cell import contact_load
+    from jaxseep.cell import contact_load
 
     state = result.state
     if figsize is None:
@@ -161,9 +161,9 @@ def stages(cell, *, figsize=(12.0, 3.4)):
 def eps_star_table(ratios, means, stds=None, *, paper=None, all_values=None,
                    figsize=(5.5, 3.8), ax=None):
     """Ensemble ``ε*`` (mean ± std, and each seed if ``all_values``) against ``kmp/kmm``
-    beside the paper's table (SPEC §2; ``paper``: None = that table, a ``{ratio: ε*}`` dict,
+    beside the paper's table (docs/theory.md §2; ``paper``: None = that table, a ``{ratio: ε*}`` dict,
     or False for none). ``ax``: draw into these axes instead of a new figure."""
-    from jaxseep.dem._cell import PAPER_TABLE
+    from jaxseep.cell import PAPER_TABLE
 
     paper = PAPER_TABLE if paper is None else paper
     if ax is None:

@@ -1,4 +1,4 @@
-"""The paper's claims C1–C9 (SPEC §1), each as a test."""
+"""The paper's claims C1–C9 (docs/theory.md §1), each as a test."""
 
 import jax
 import jax.numpy as jnp

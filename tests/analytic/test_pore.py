@@ -1,4 +1,4 @@
-"""3D pores of n membrane particles (issue 8): the ring model reduces to SPEC §1 for n = 2."""
+"""3D pores of n membrane particles: the ring model reduces to docs/theory.md §1 for n = 2."""
 
 import math
 

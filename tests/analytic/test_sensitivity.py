@@ -1,4 +1,4 @@
-"""Elasticities of max Fseep, the best radius and the gains of each lever (SPEC C1–C6)."""
+"""Elasticities of max Fseep, the best radius and the gains of each lever (claims C1–C6)."""
 
 import jax
 import jax.numpy as jnp

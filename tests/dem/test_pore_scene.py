@@ -1,4 +1,4 @@
-"""The 3D pore scene reproduces the analytic 3D maximum (issue 8): the ring model is the DEM's."""
+"""The 3D pore scene reproduces the analytic 3D maximum: the ring model is the DEM's."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""The DEM's physics is the analytic model's physics: the three-particle scene of SPEC §1."""
+"""The DEM's physics is the analytic model's physics: the three-particle scene of docs/theory.md §1."""
 
 import jax
 import jax.numpy as jnp
@@ -34,7 +34,7 @@ def test_dem_held_configuration_approaches_the_analytic_configuration_at_the_max
 
 
 def test_equal_radii_in_si_units_give_the_closed_form_maximum():
-    # the linear law's exact maximum in closed form (SPEC (16) and the rigid limits)
+    # the linear law's exact maximum in closed form (docs/theory.md eq. (16) and the rigid limits)
     kmp, kmm, rm, rp = 2e5, 1e5, 1e-6, 1e-6
     c = (kmp / kmm) * rp / (rm + rp)
     R = 1 + rp / rm
@@ -48,7 +48,7 @@ def test_three_particle_scene_starts_in_touching_equilibrium():
     s, nb = dem.initialize(scene, params, state)
     assert max(float(jnp.max(jnp.abs(f))) for f in s.force) < 1e-12  # no load, touching
     y = float(dem.gap_signed_distance(s.pos, 0, 1, 2))
-    assert y == pytest.approx(np.sqrt(RP * (2 * RM + RP)))  # SPEC (2)
+    assert y == pytest.approx(np.sqrt(RP * (2 * RM + RP)))  # docs/theory.md eq. (2)
 
 
 def test_a_load_above_the_maximum_seeps_and_the_run_stops_early():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 
-from jaxseep.cli import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json
 
 LEVERS = ("kmp", "kmm", "rm", "rp")
 # kept here (not imported from jaxseep.plots) so that parsing never imports matplotlib
@@ -90,7 +90,7 @@ def _lever_line(name, advice, step, rp):
 
 def _advise(args) -> int:
     from jaxseep import analytic
-    from jaxseep.analytic._cli import params_from_args
+    from jaxseep.cli._analytic import params_from_args
 
     step = args.step / 100.0
     if not 0 < step < 1:
@@ -130,7 +130,7 @@ def _advise(args) -> int:
 
 
 def register(subparsers) -> None:
-    from jaxseep.analytic._cli import add_params_arguments
+    from jaxseep.cli._analytic import add_params_arguments
 
     p = subparsers.add_parser(
         "figures",
@@ -150,7 +150,7 @@ def register(subparsers) -> None:
     a = subparsers.add_parser(
         "advise",
         help="which design change raises the maximum seepage force most",
-        description="Design advisor (SPEC C1-C6 made quantitative): the elasticity of max Fseep "
+        description="Design advisor (claims C1-C6 made quantitative): the elasticity of max Fseep "
         "with respect to kmp, kmm, rm, rp, the effect of a --step %% change of each, and how far "
         "each lever can raise max Fseep before its limit case (or the optimal radius) caps it.",
     )

@@ -1,4 +1,4 @@
-"""``jaxseep cell``: the paper's cell under unconfined compression (SPEC §2).
+"""``jaxseep cell``: the paper's cell under unconfined compression (docs/theory.md §2).
 
 Two actions, one parser: ``jaxseep cell [options]`` compresses (the default action) and
 ``jaxseep cell init --seed S --out FILE`` regenerates an initialised cell. ``init`` is a nested
@@ -14,65 +14,11 @@ import sys
 import time
 from pathlib import Path
 
-from jaxseep.cli import positive_float, print_json
-
-
-class _Progress:
-    """A one-line progress bar on stderr, shown once a run has taken more than ``after`` s."""
-
-    def __init__(self, enabled=True, after=2.0, stream=None):
-        self.enabled = enabled
-        self.after = after
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-        self.shown = False
-
-    def __call__(self, stage, done, total):
-        if not self.enabled:
-            return
-        elapsed = time.perf_counter() - self.t0
-        if elapsed < self.after and not self.shown:
-            return
-        self.shown = True
-        frac = min(1.0, done / max(total, 1))
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{stage[:34]:<34} [{bar:<30}] {100 * frac:5.1f}% {elapsed:6.1f}s")
-        self.stream.flush()
-
-    def close(self):
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.shown = False
-
-
-def _enable_compile_cache():
-    """Persist XLA compilations under the cell cache folder (``$JAXSEEP_CACHE/xla``): the
-    compression program takes seconds to compile, and a second ``jaxseep cell`` reuses it.
-    Left alone if the user configured a cache already, or if ``$JAXSEEP_COMPILE_CACHE`` is
-    ``0`` (the test suite sets it: its in-process CLI calls would otherwise turn the cache on
-    for every later test, and jax 0.10.1 has crashed while writing one of those entries)."""
-    import os
-
-    import jax
-
-    from jaxseep.dem._cell import cache_dir
-
-    if os.environ.get("JAXSEEP_COMPILE_CACHE", "1") == "0":
-        return
-    try:
-        if jax.config.jax_compilation_cache_dir:
-            return
-        folder = cache_dir() / "xla"
-        folder.mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", str(folder))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    except (OSError, AttributeError):
-        pass
+from jaxseep.cli._common import positive_float, print_json
 
 
 def _config(args):
-    from jaxseep.dem._cell import CellConfig
+    from jaxseep.cell import CellConfig
 
     changes = {}
     if getattr(args, "law", None) and getattr(args, "cell_action", None) == "init":
@@ -95,21 +41,21 @@ def _seeds(args):
 def _compress(args) -> int:
     import numpy as np
 
-    from jaxseep.dem._cell import compress, eps_star_summary, load_cell
+    from jaxseep.cell import compress, eps_star_summary, load_cell
 
     if not (0 < args.eps_max < 1):
         raise ValueError(f"--eps-max must lie in (0, 1), got {args.eps_max}")
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint FILE")
     t0 = time.perf_counter()
-    _enable_compile_cache()
+    enable_compile_cache()
     config = _config(args)
     seeds = _seeds(args)
     if args.checkpoint and len(seeds) > 1:
         raise ValueError("--checkpoint works with a single --seed")
     if getattr(args, "grad", False) and len(seeds) > 1:
         raise ValueError("--grad works with a single --seed")
-    bar = _Progress(enabled=not args.quiet)
+    bar = Progress(enabled=not args.quiet)
     results = []
     cells = []
     try:
@@ -145,10 +91,9 @@ def _compress(args) -> int:
                "stiffness_units": "nN/um^2", "seeds": seeds,
                "runs": [r.as_dict() for r in results]}
     out["law"] = args.law or config.law
-    if getattr(args, "grad", False):  # issue 6: the event-time proxy and its derivatives
-        from jaxseep.dem._proxies import cli_grad
+    if getattr(args, "grad", False):  # the event-time proxy and its derivatives
 
-        out.update(cli_grad(cells[0], args))
+        out.update(_grad(cells[0], args))
     files = {}
     if args.out:
         files = _write_outputs(Path(args.out), results, cells, out, xyz=args.xyz)
@@ -173,9 +118,8 @@ def _compress(args) -> int:
     for k, v in files.items():
         print(f"wrote {k}: {v}")
     if "eps_proxy" in out:
-        from jaxseep.dem._proxies import cli_grad_text
 
-        print(cli_grad_text(out))
+        print(_grad_text(out))
     print(f"wall time {wall:.1f} s")
     return 0
 
@@ -184,8 +128,8 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
+    from jaxseep.cell import contact_load
     from jaxseep.dem import io
-    from jaxseep.dem._cell import contact_load
     from jaxseep.plots import cell as plots
 
     out.mkdir(parents=True, exist_ok=True)
@@ -232,14 +176,14 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
 
 
 def _init(args) -> int:
-    from jaxseep.dem._cell import initialise_cell, load_cell
+    from jaxseep.cell import initialise_cell, load_cell
     from jaxseep.dem import io
 
     if args.seed < 0:
         raise ValueError(f"--seed must be non-negative, got {args.seed}")
-    _enable_compile_cache()
+    enable_compile_cache()
     config = _config(args)
-    bar = _Progress(enabled=not args.quiet)
+    bar = Progress(enabled=not args.quiet)
     try:
         if args.no_cache:
             cell = initialise_cell(args.seed, config, progress=lambda s, d, t: bar(s, d, t))
@@ -286,7 +230,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "cell",
         help="the paper's cell under compression: ε* at a kmp/kmm (or 'cell init')",
-        description="Compress the paper's cell (SPEC §2) between a wall and a descending "
+        description="Compress the paper's cell (docs/theory.md §2) between a wall and a descending "
         "plate and report ε*, the compression ratio at the first seepage of a cytoplasm "
         "particle through the membrane. 'jaxseep cell init --seed S --out FILE' regenerates "
         "an initialised cell instead. Units: µm, s, nN; kmp and kmm in nN/µm^2.",
@@ -326,10 +270,37 @@ def register(subparsers) -> None:
     sub.required = False
     q = sub.add_parser("init", help="regenerate an initialised cell and save it (npz)",
                        description="Initialise the cell of a seed (growth, division, "
-                       "adhesion; SPEC §2) and save it as npz; from the cache when it is "
+                       "adhesion; docs/theory.md §2) and save it as npz; from the cache when it is "
                        "there (identical bits), else computed.")
     q.add_argument("--seed", type=int, default=0, help="packing seed (default 0)")
     q.add_argument("--out", required=True, help="npz file to write")
     q.add_argument("--png", default=None, help="also draw the initialisation stages here")
     _common(q)
     q.set_defaults(func=_init)
+
+
+def _grad(cell, args) -> dict:
+    """The ``--grad`` part of ``jaxseep cell --json``: ``eps_proxy`` and ``d_eps_proxy`` (keyed
+    by kmp, kmm, rm; per nN/µm^2 and per µm), the margin proxy, the window and the cost."""
+    window = getattr(args, "grad_window", 2)
+    if window is not None and window < 0:
+        raise ValueError(f"--grad-window must be non-negative, got {window}")
+    from jaxseep.cell import eps_proxy_grad, proxy_setup
+
+    setup = proxy_setup(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
+                        dt=args.dt, eps_max=args.eps_max)
+    g = eps_proxy_grad(setup, ("kmp", "kmm", "rm"), window=window or None)
+    out = g.as_dict()
+    out["grad_window"] = window or None
+    out["grad_units"] = {"kmp": "1/(nN/um^2)", "kmm": "1/(nN/um^2)", "rm": "1/um"}
+    return out
+
+
+def _grad_text(out: dict) -> str:
+    e = out["eps_proxy"]
+    if e is None:
+        return "event-time proxy: no crossing up to eps_max (no derivative)"
+    d = out["d_eps_proxy"]
+    return (f"event-time proxy ε ≈ {e:.4f}: dε/dkmp = {d['kmp']:.4g} per nN/µm^2, dε/dkmm = "
+            f"{d['kmm']:.4g} per nN/µm^2, dε/dRm = {d['rm']:.4g} per µm (window "
+            f"{out['grad_window']} chunks, {out['grad_wall_time_s']:.1f} s)")

@@ -1,8 +1,8 @@
-"""``jaxseep three-particle``: the DEM seepage force of SPEC §1 beside the analytic maximum."""
+"""``jaxseep three-particle``: the DEM seepage force of docs/theory.md §1 beside the analytic maximum."""
 
 from __future__ import annotations
 
-from jaxseep.cli import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json
 
 
 def _three_particle(args) -> int:
@@ -40,7 +40,7 @@ def _three_particle(args) -> int:
     print(f"three-particle seepage force ({args.law} contact law), in the units of the inputs:")
     print(f"  DEM       = {m.force:.8g}   (held at {m.force_held:.8g}, seeped at "
           f"{m.force_seeped:.8g})")
-    print(f"  analytic  = {analytic_force:.8g}   max Fseep, SPEC §1")
+    print(f"  analytic  = {analytic_force:.8g}   max Fseep, docs/theory.md §1")
     print(f"  rel. err. = {out['relative_error']:+.3e}")
     print(f"  {m.steps} time steps, {m.holds} load holds, {m.wall_time_s:.2f} s")
     return 0
@@ -50,7 +50,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "three-particle",
         help="DEM seepage force of the three-particle scene vs the analytic maximum",
-        description="Simulate the three-particle scene of SPEC §1 (overdamped, quasi-static "
+        description="Simulate the three-particle scene of docs/theory.md §1 (overdamped, quasi-static "
         "load holds bracketing the largest load at which the probe is held) and print its "
         "seepage force beside the analytic maximum, in the units of the inputs.",
     )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from jaxseep.cli import positive_float, print_json
+from jaxseep.cli._common import pore_count, positive_float, print_json
 
 _KEYS = ("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta")
 _UNITS = {"force": "force", "f_mp": "force", "f_resist": "force", "y": "length",
@@ -21,23 +21,12 @@ def add_params_arguments(parser, *, required: bool = True, json_flag: bool = Tru
                         help="probe particle radius [length], e.g. 1e-6 (m)")
     parser.add_argument("--law", default="linear", choices=("linear", "hertz"),
                         help="contact law: linear (15) or hertz (17) (default: linear)")
-    parser.add_argument("--pore", type=_pore_count, default=2,
+    parser.add_argument("--pore", type=pore_count, default=2,
                         help="membrane particles around the gap: 2 = the paper's 2D problem, "
                         "n >= 3 = a 3D pore (a ring of n particles) (default: 2)")
     if json_flag:
         parser.add_argument("--json", action="store_true", help="print one JSON object")
 
-
-def _pore_count(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {text!r}") from None
-    if n < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {n}")
-    return n
 
 
 def params_from_args(args):
@@ -74,7 +63,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "max-force",
         help="maximum seepage force of the three-particle problem",
-        description="Maximum seepage force of the three-particle problem (SPEC §1) and the "
+        description="Maximum seepage force of the three-particle problem (docs/theory.md §1) and the "
         "configuration at the maximum, in the units given.",
     )
     add_params_arguments(p)

@@ -1,4 +1,4 @@
-"""The cell's seepage detector on constructed geometries (SPEC §2): inside/outside the polygon of
+"""The cell's seepage detector on constructed geometries (docs/theory.md §2): inside/outside the polygon of
 membrane centres, which gap, which particle, inactive particles ignored, jit and vmap."""
 
 import jax
@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxseep.dem import (CYTOPLASM, MEMBRANE, gap_signed_distance, inside_polygon, make_state,
-                         nearest_gap, seepage_test, stack_trees)
+from jaxseep.dem import CYTOPLASM, MEMBRANE, gap_signed_distance, make_state, stack_trees
+from jaxseep.cell import inside_polygon, nearest_gap, seepage_test
 
 
 def ring_state(cyto_xy, n_m=24, radius=3.0, alive=None):
@@ -65,7 +65,7 @@ def test_particle_just_outside_a_gap(gap):
     assert bool(t.seeped) and int(t.n_outside) == 1
     assert int(t.particle) == n_m + 2 and int(t.gap) == gap
     y = float(gap_signed_distance(state.pos, i, j, n_m + 2))
-    assert y < 0  # SPEC §1's Y has crossed 0
+    assert y < 0  # docs/theory.md §1's Y has crossed 0
     assert float(t.distance) == pytest.approx(y, abs=1e-6)
     # the same particle just inside: no seepage
     inside = mid * (1 - 0.01 / np.linalg.norm(mid))

@@ -2,9 +2,9 @@
 
 Two modes, exactly one of them per call:
 
-- ``--target-force F`` (analytic, SPEC §1): the value of ``--param`` for which max Fseep = F,
+- ``--target-force F`` (analytic, docs/theory.md §1): the value of ``--param`` for which max Fseep = F,
   from ``--kmp --kmm --rm --rp`` (the value given for ``--param`` is the start);
-- ``--target-eps E`` (DEM, SPEC §2): the value of ``--param`` (kmp or kmm, in nN/µm^2) for which
+- ``--target-eps E`` (DEM, docs/theory.md §2): the value of ``--param`` (kmp or kmm, in nN/µm^2) for which
   the default cell (``--seed``, ``--small``) first seeps at ε = E, by gradient steps on the
   event-time proxy (:func:`jaxseep.calibrate.calibrate_eps_star`), verified with the exact
   detector.
@@ -12,7 +12,7 @@ Two modes, exactly one of them per call:
 
 from __future__ import annotations
 
-from jaxseep.cli import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json
 
 
 def _calibrate(args) -> int:
@@ -24,7 +24,7 @@ def _calibrate(args) -> int:
     if missing:
         raise ValueError("--target-force needs " + ", ".join(f"--{n}" for n in missing))
     from jaxseep import analytic
-    from jaxseep.analytic._cli import params_from_args
+    from jaxseep.cli._analytic import params_from_args
     from jaxseep.calibrate import calibrate_max_seepage
 
     params = params_from_args(args)
@@ -55,7 +55,7 @@ def _calibrate(args) -> int:
 
 def _calibrate_eps(args) -> int:
     from jaxseep.calibrate import calibrate_eps_star
-    from jaxseep.dem._cell import CellConfig, load_cell
+    from jaxseep.cell import CellConfig, load_cell
 
     if args.param not in ("kmp", "kmm"):
         raise ValueError(f"--target-eps calibrates kmp or kmm, not {args.param}")
@@ -84,7 +84,7 @@ def _calibrate_eps(args) -> int:
 
 
 def register(subparsers) -> None:
-    from jaxseep.analytic._cli import add_params_arguments
+    from jaxseep.cli._analytic import add_params_arguments
 
     p = subparsers.add_parser(
         "calibrate",

@@ -1,4 +1,4 @@
-"""ε* proxies and their gradients (issue 6) on the reduced cell, fast plate (few steps)."""
+"""ε* proxies and their gradients on the reduced cell, fast plate (few steps)."""
 
 import math
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from jaxseep import analytic
-from jaxseep.dem import _proxies as P
-from jaxseep.dem._cell import CellConfig, load_cell, seepage_test
+from jaxseep import cell as P
+from jaxseep.cell import CellConfig, load_cell, seepage_test
 
 RATIO = 0.0762
 KW = dict(plate_speed=0.25, eps_max=0.7)  # the CLI's protocol with a fast plate
@@ -77,7 +77,7 @@ def test_probe_max_seepage_is_the_analytic_force(setup):
 
 
 def test_event_proxy_brackets_the_exact_eps_star(setup, base, cell):
-    from jaxseep.dem._cell import compress
+    from jaxseep.cell import compress
 
     assert not bool(base.seeped_before) and int(base.flags) == 0
     e, x = float(base.eps_event), float(base.eps_exact)
@@ -163,40 +163,46 @@ def test_cli_grad_json(capsys, fwd):
 
 @pytest.fixture
 def overflows(monkeypatch):
-    """Whether each proxy run checked overflowed (in order), with no capacities remembered from
-    the other tests."""
+    """Whether each proxy run checked overflowed, in order."""
+    from jaxseep.cell import _proxies
+
     seen = []
-    check = P._check
+    check = _proxies._check
 
     def counted(s, res):
         grown = check(s, res)
         seen.append(grown is not None)
         return grown
 
-    monkeypatch.setattr(P, "_GROWN", {})
-    monkeypatch.setattr(P, "_check", counted)
+    monkeypatch.setattr(_proxies, "_check", counted)
     return seen
+
+
+def _fresh(setup, **neighbors):
+    """A copy of ``setup`` with capacities of its own (nothing remembered from other tests)."""
+    import dataclasses
+
+    spec = dataclasses.replace(setup.scene.neighbors, **neighbors)
+    return dataclasses.replace(setup, scene=setup.scene.replace(neighbors=spec),
+                               capacities=P.Capacities())
 
 
 def test_a_setup_that_overflowed_runs_next_time_with_the_capacities_it_grew_to(
         setup, base, overflows):
-    import dataclasses
-
-    small = dataclasses.replace(setup, scene=setup.scene.replace(
-        neighbors=dataclasses.replace(setup.scene.neighbors, half_capacity=3)))
+    small = _fresh(setup, half_capacity=3)
     first = P.run_proxies(small)
     assert any(overflows)  # half rows of 3 slots overflow, and the run is redone
+    assert small.capacities.spec is not None and small.capacities.spec.half_capacity > 3
     overflows.clear()
     again = P.run_proxies(small, {"kmp": float(setup.params.kmp)})
-    assert overflows == [False]  # one run, from the remembered capacities
+    assert overflows == [False]  # one run, from the capacities the setup remembers
     for res in (first, again):  # the capacities do not change the trajectory
         assert float(res.eps_event) == float(base.eps_event)
         assert float(res.eps_exact) == float(base.eps_exact)
 
 
-def test_an_overflow_in_the_window_reruns_the_window_only(setup, fwd, overflows):
-    g = P.eps_proxy_grad(setup, window=2)
-    # the run that finds the crossing, the plain run to the cut, then the window: it builds its
-    # own table, which overflows here; only the window runs again
-    assert overflows == [False, False, True, False]
+def test_an_overflowing_windowed_gradient_reruns_a_bounded_number_of_times(setup, fwd, overflows):
+    small = _fresh(setup, half_capacity=3)
+    g = P.eps_proxy_grad(small, window=2)
+    assert any(overflows) and sum(overflows) <= 3  # each table grows at most once
     assert g.eps_proxy == fwd.eps_proxy and g.d_eps_proxy == fwd.d_eps_proxy

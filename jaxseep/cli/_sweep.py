@@ -2,9 +2,9 @@
 
 Two modes, one parser:
 
-- analytic (default): the max seepage force (SPEC §1) over the grid spanned by ``--kmp --kmm
+- analytic (default): the max seepage force (docs/theory.md §1) over the grid spanned by ``--kmp --kmm
   --rm --rp``, each a value or a log-spaced range ``START:STOP:NUM``;
-- ``--dem``: ``ε*`` of the cell (SPEC §2) for an ensemble of seeds x kmp/kmm ratios, every
+- ``--dem``: ``ε*`` of the cell (docs/theory.md §2) for an ensemble of seeds x kmp/kmm ratios, every
   member in one jitted, vmapped program (:func:`jaxseep.sweep.sweep_cell`), with the per-ratio
   ensemble statistics and the figure of ε* against kmp/kmm.
 
@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from jaxseep.cli import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json
 
 #: options (argparse ``dest``) of each mode; ``--law``, ``--out``, ``--json`` are shared
 _ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output")
@@ -191,10 +191,10 @@ def _sweep_analytic(args) -> int:
 
 def _missing_cells(seeds, config) -> list:
     """Seeds whose initialised cell is neither shipped (``jaxseep/data``) nor in the cache."""
-    from jaxseep.dem._cell import _cache_name, _data_dir, cache_dir
+    from jaxseep.cell import cache_dir, cache_name, data_dir
 
-    folders = (_data_dir(), cache_dir() / "cells")
-    return [s for s in seeds if not any((f / _cache_name(config, s)).exists() for f in folders)]
+    folders = (data_dir(), cache_dir() / "cells")
+    return [s for s in seeds if not any((f / cache_name(config, s)).exists() for f in folders)]
 
 
 def _compact(seeds) -> str:
@@ -213,8 +213,8 @@ def _compact(seeds) -> str:
 
 
 def _sweep_dem(args) -> int:
-    from jaxseep.dem._cell import DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cache_dir, load_cell
-    from jaxseep.dem._cell_cli import _enable_compile_cache, _Progress
+    from jaxseep.cell import DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cache_dir, load_cell
+    from jaxseep.cli._common import Progress, enable_compile_cache
     from jaxseep.sweep import sweep_cell
 
     if args.eps_max is not None and not args.eps_max < 1:
@@ -234,9 +234,9 @@ def _sweep_dem(args) -> int:
             f"{_compact(missing)} (shipped: "
             f"{shipped}; cache: {cache_dir() / 'cells'}); add --init-missing to initialise it "
             f"here (minutes per seed), or run 'jaxseep cell init --seed S --out FILE' first")
-    _enable_compile_cache()
+    enable_compile_cache()
     if missing:
-        bar = _Progress(enabled=not args.quiet)
+        bar = Progress(enabled=not args.quiet)
         try:
             for s in missing:
                 load_cell(s, config, progress=lambda st, d, t, s=s: bar(f"seed {s}: init {st}", d, t))
@@ -316,15 +316,15 @@ def _print_table(result, stats, cell_name, paper) -> None:
 
 
 def register(subparsers) -> None:
-    from jaxseep.analytic._cli import _pore_count
+    from jaxseep.cli._common import pore_count
 
     p = subparsers.add_parser(
         "sweep",
         help="a parameter grid in one vectorised, sharded call: max seepage force, or "
         "ε* of the DEM cell over seeds x kmp/kmm (--dem)",
-        description="Analytic (default): the max seepage force (SPEC §1) over the grid spanned "
+        description="Analytic (default): the max seepage force (docs/theory.md §1) over the grid spanned "
         "by --kmp --kmm --rm --rp, each a value or START:STOP:NUM (log-spaced). --dem: ε* of the "
-        "paper's cell (SPEC §2) for every seed x kmp/kmm, one jitted, vmapped program, the batch "
+        "paper's cell (docs/theory.md §2) for every seed x kmp/kmm, one jitted, vmapped program, the batch "
         "sharded over all devices; prints ε* per (seed, ratio) and the per-ratio mean, std "
         "(ddof=1), min and max over the seeds. Units (--dem): µm, s; kmp/kmm dimensionless.",
     )
@@ -334,7 +334,7 @@ def register(subparsers) -> None:
     for name, example in (("kmp", "1e3:1e7:50"), ("kmm", "1e5"), ("rm", "1e-6"), ("rp", "2e-7:3e-6:40")):
         a.add_argument(f"--{name}", type=_value_or_range(name), default=None,
                        help=f"value or range, e.g. {example} (required)")
-    a.add_argument("--pore", type=_pore_count, default=None, help="membrane particles around the gap (default 2)")
+    a.add_argument("--pore", type=pore_count, default=None, help="membrane particles around the gap (default 2)")
     a.add_argument("--output", default=None,
                    choices=("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta"),
                    help="the output to print and plot (default force)")

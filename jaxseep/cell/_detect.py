@@ -1,17 +1,18 @@
-"""Seepage detection for the cell (SPEC §2): a cytoplasm centre leaving the membrane polygon.
+"""Seepage detection for the cell (docs/theory.md §2): a cytoplasm centre leaving the membrane
+polygon.
 
 The membrane ring ``0 .. n_m - 1`` (counter-clockwise, ring neighbours ``i`` and ``i + 1 mod
 n_m``) is a closed polygon through the membrane centres. A cytoplasm particle has *seeped* when
 its centre lies outside that polygon: it has crossed the membrane chain through one gap, the
-three-particle event of SPEC §1 with ``Y`` (the signed distance of the probe centre to the line
-of the gap, :func:`jaxseep.dem.gap_signed_distance`) reaching 0.
+three-particle event of docs/theory.md §1 with ``Y`` (the signed distance of the probe centre to
+the line of the gap, :func:`jaxseep.dem.line_signed_distance`) reaching 0.
 
 :func:`seepage_test` is exact (even-odd crossing number of every active cytoplasm centre against
 every polygon edge, ``O(n_c n_m)``, about 1.4e5 comparisons for the paper's cell) and jittable and
 vmappable (no data-dependent shapes). The gap a seeped particle went through is the edge nearest
 to its centre; of several seeped particles the one furthest outside is reported. The compression
 protocol evaluates it once every ``check_every`` steps inside its scan
-(:func:`jaxseep.dem.compress`).
+(:func:`jaxseep.cell.compress`).
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from jaxseep.dem._state import CYTOPLASM
+from jaxseep.dem import CYTOPLASM, line_signed_distance
 
-__all__ = ["SeepageTest", "seepage_test", "inside_polygon", "nearest_gap"]
+__all__ = ["SeepageTest", "seepage_test", "inside_polygon", "nearest_gap", "gap_signed_distances",
+           "probe_distances"]
 
 
 @jax.tree_util.register_dataclass
@@ -35,7 +37,7 @@ class SeepageTest:
     - ``n_outside`` int32: how many.
     - ``particle`` int32: index (in the state) of the seeped particle furthest outside, -1 if none.
     - ``gap`` int32: index ``i`` of the gap ``(i, i + 1 mod n_m)`` it crossed, -1 if none.
-    - ``distance`` [µm]: signed distance of its centre to the line of that gap (SPEC §1's ``Y``;
+    - ``distance`` [µm]: signed distance of its centre to the line of that gap (the ``Y`` of docs/theory.md §1;
       ``< 0`` outside); for no seepage, the smallest distance of any cytoplasm centre to the
       membrane polygon (the margin, ``> 0``).
     """
@@ -72,8 +74,9 @@ def nearest_gap(px, py, vx, vy):
     d2 = dx * dx + dy * dy
     gap = jnp.argmin(d2, axis=1)
     dist = jnp.sqrt(jnp.take_along_axis(d2, gap[:, None], axis=1)[:, 0])
-    cross = ex * wy - ey * wx
-    y = jnp.take_along_axis(cross / jnp.sqrt(len2), gap[:, None], axis=1)[:, 0]
+    yl = line_signed_distance(vx[None, :], vy[None, :], vx2[None, :], vy2[None, :],
+                              px[:, None], py[:, None])
+    y = jnp.take_along_axis(yl, gap[:, None], axis=1)[:, 0]
     return gap.astype(jnp.int32), dist, y
 
 
@@ -101,3 +104,28 @@ def seepage_test(state, n_membrane: int) -> SeepageTest:
         gap=jnp.where(seeped, gap[k], -1).astype(jnp.int32),
         distance=jnp.where(seeped, -dist[k], margin),
     )
+
+
+def probe_distances(state, n_membrane: int, gap):
+    """For every cytoplasm slot, with its gap ``(g, g+1)`` given (``gap``, int array): the
+    signed distance ``Y`` [µm] of its centre to that gap's line (positive inside the
+    counter-clockwise ring; differentiable in the positions) and whether the slot is an active
+    cytoplasm particle. Returns ``(Y, active)``."""
+    x, y = state.pos
+    vx, vy = x[:n_membrane], y[:n_membrane]
+    g2 = (gap + 1) % n_membrane
+    yline = line_signed_distance(vx[gap], vy[gap], vx[g2], vy[g2], x[n_membrane:],
+                                 y[n_membrane:])
+    active = state.alive[n_membrane:] & (state.ptype[n_membrane:] == CYTOPLASM)
+    return yline, active
+
+
+def gap_signed_distances(state, n_membrane: int):
+    """For every cytoplasm slot: ``(gap, Y, active)``: its nearest membrane gap ``(g, g+1)``
+    (``stop_gradient``: piecewise constant) and :func:`probe_distances` for it."""
+    x, y = state.pos
+    vx, vy = x[:n_membrane], y[:n_membrane]
+    px, py = x[n_membrane:], y[n_membrane:]
+    gap, _, _ = nearest_gap(*(jax.lax.stop_gradient(a) for a in (px, py, vx, vy)))
+    yline, active = probe_distances(state, n_membrane, gap)
+    return gap, yline, active

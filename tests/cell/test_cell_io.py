@@ -1,4 +1,4 @@
-"""Files of the cell experiment (issue 5): npz with a verified header (corrupt, truncated, foreign or mismatched files
+"""Files of the cell experiment: npz with a verified header (corrupt, truncated, foreign or mismatched files
 refused with a clear error), cells round-trip bit for bit, extended XYZ that OVITO/ASE read."""
 
 import zipfile
@@ -7,7 +7,9 @@ import jax
 import numpy as np
 import pytest
 
-from jaxseep.dem import io, load_cell
+from jaxseep import cell as jc
+from jaxseep.dem import io
+from jaxseep.cell import load_cell
 
 
 def test_npz_roundtrip_exact(tmp_path):
@@ -63,22 +65,22 @@ def test_tampered_data_fails_the_hash(tmp_path):
 
 
 def test_cell_roundtrip_and_mismatch(tmp_path):
-    from jaxseep.dem import CellConfig
+    from jaxseep.cell import CellConfig
 
     cell = load_cell(0)  # shipped default
-    p = io.save_cell(tmp_path / "c.npz", cell)
-    back = io.load_cell(p, config=CellConfig(), seed=0)
+    p = jc.save_cell(tmp_path / "c.npz", cell)
+    back = jc.load_cell_file(p, config=CellConfig(), seed=0)
     for u, v in zip(jax.tree.leaves(cell.state), jax.tree.leaves(back.state)):
         np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
     assert back.diameter == cell.diameter and set(back.stages) == set(cell.stages)
     with pytest.raises(io.CheckpointError, match="seed"):
-        io.load_cell(p, seed=3)
+        jc.load_cell_file(p, seed=3)
     with pytest.raises(io.CheckpointError, match="config"):
-        io.load_cell(p, config=CellConfig(bond_rest=0.07))
+        jc.load_cell_file(p, config=CellConfig(bond_rest=0.07))
 
 
 def test_xyz_roundtrip(tmp_path):
-    from jaxseep.dem import contact_load
+    from jaxseep.cell import contact_load
 
     cell = load_cell(0)
     load = contact_load(cell)

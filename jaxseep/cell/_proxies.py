@@ -1,4 +1,4 @@
-"""Differentiable proxies of ``ε*`` and gradients through the whole compression (issue 6).
+"""Differentiable proxies of ``ε*`` and gradients through the whole compression.
 
 ``ε*`` (the compression ratio at the first seepage, :func:`jaxseep.dem.compress`) is an *event*:
 in the discrete trajectory it is piecewise constant in every parameter, so its derivative is
@@ -6,8 +6,8 @@ zero almost everywhere and useless. Three smooth proxies are computed along the 
 relaxation + compression scan instead, every ``check_every`` steps (an *interval*):
 
 **Event-time proxy** ``eps_event``. For each active cytoplasm centre, ``Y_i`` is its signed
-distance to the line of its nearest membrane gap ``(g, g+1)`` (positive inside; SPEC §2: this
-is the ``Y`` of SPEC §1). The indicator is a soft minimum over the particles,
+distance to the line of its nearest membrane gap ``(g, g+1)`` (positive inside; docs/theory.md §2: this
+is the ``Y`` of docs/theory.md §1). The indicator is a soft minimum over the particles,
 ``g(ε) = -T log Σ_i exp(-Y_i / T)`` [µm], a smooth lower bound of ``min_i Y_i`` within
 ``T log n`` (``n`` the number of particles near the minimum). ``eps_event`` is where ``g`` first
 crosses 0: ``g`` is evaluated after every step (with the gaps assigned at the start of the
@@ -30,7 +30,7 @@ derivative, not the derivative of an ensemble mean.
 
 **Margin proxy** ``eps_margin``: joins the two halves of the product. For each probe (cytoplasm
 particle) the normal component, along the inward normal of its nearest gap, of the contact
-forces of the two gap particles ``g, g+1`` on it is the seepage force ``Fseep`` of SPEC (3)/(8)
+forces of the two gap particles ``g, g+1`` on it is the seepage force ``Fseep`` of docs/theory.md eq. (3)/(8)
 that the membrane resists (at quasi-static equilibrium it equals the push of the rest of the
 cell on the probe). Its ratio to ``analytic.max_seepage`` for that gap's radii (``Rm``: mean of
 the two; ``Rp``: the probe's) and the stiffnesses ``kmp``, ``kmm`` is reduced over the probes by
@@ -40,9 +40,9 @@ tangents took about a quarter of a forward gradient's kernel time in a profile).
 it first reaches 1 (interpolated linearly between the two checks that bracket it) is the paper's
 prediction of ``ε*``: the push exceeds what the gap can hold. When it fails: the cell's ring
 is pre-tensioned (rest length below ``2 Rm``; the gap is open before the probe arrives) while
-SPEC §1 starts from touching, unstressed membrane particles; a probe is pushed by several
+docs/theory.md §1 starts from touching, unstressed membrane particles; a probe is pushed by several
 neighbours and touches more than two membrane particles; the ring next to a gap is not fixed
-as the problem of SPEC §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not
+as the problem of docs/theory.md §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not
 at all (``eps_margin`` = NaN, ``margin_max`` < 1): the notebook measures how well it predicts.
 
 **Leak proxy** ``leak``: a smooth count of cytoplasm centres outside the membrane,
@@ -97,13 +97,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxseep.dem._cell_detect import inside_polygon, nearest_gap
-from jaxseep.dem._integrate import FLAG_OVERFLOW, initialize, step, step_batched
-from jaxseep.dem._state import CYTOPLASM
+from jaxseep import analytic
+from jaxseep.cell._compress import prepare
+from jaxseep.cell._detect import gap_signed_distances, inside_polygon, probe_distances
+from jaxseep.dem import (FLAG_OVERFLOW, build_neighbors, grow_neighbors, initialize,
+                         raise_for_flags, rerun_on_overflow, stack_trees, step, step_batched)
 
-__all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "proxy_setup", "run_proxies",
-           "eps_proxy", "eps_proxy_grad", "GradResult", "seepage_indicator", "margin_ratio",
-           "leak_proxy", "gap_signed_distances", "probe_max_seepage", "STATE_PARAMS"]
+__all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "proxy_setup",
+           "run_proxies", "eps_proxy", "eps_proxy_grad", "GradResult", "MeanGradResult",
+           "eps_proxy_grad_mean", "seepage_indicator", "margin_ratio", "leak_proxy",
+           "probe_max_seepage", "STATE_PARAMS", "apply_theta", "theta_values",
+           "ensemble_static", "run_ensemble"]
 
 #: Parameters that live in the state, not in :class:`~jaxseep.dem.Params`.
 STATE_PARAMS = ("rm", "rp")
@@ -133,24 +137,6 @@ class ProxyConfig:
 # per-state observables
 
 
-def gap_signed_distances(state, n_membrane: int):
-    """For every cytoplasm slot: ``(gap, Y, active)``: the nearest membrane gap ``(g, g+1)``
-    (``stop_gradient``), the signed distance ``Y`` [µm] of the centre to that gap's line
-    (positive inside the counter-clockwise ring; differentiable in the positions) and whether the
-    slot is an active cytoplasm particle."""
-    x, y = state.pos
-    vx, vy = x[:n_membrane], y[:n_membrane]
-    px, py = x[n_membrane:], y[n_membrane:]
-    gap, _, _ = nearest_gap(*(jax.lax.stop_gradient(a) for a in (px, py, vx, vy)))
-    g2 = (gap + 1) % n_membrane
-    ax, ay, bx, by = vx[gap], vy[gap], vx[g2], vy[g2]
-    ex, ey = bx - ax, by - ay
-    length = jnp.sqrt(ex * ex + ey * ey)
-    yline = (ex * (py - ay) - ey * (px - ax)) / length
-    active = state.alive[n_membrane:] & (state.ptype[n_membrane:] == CYTOPLASM)
-    return gap, yline, active
-
-
 def seepage_indicator(state, n_membrane: int, temperature: float = 0.01):
     """Soft minimum over the active cytoplasm particles of their signed distance ``Y`` to the
     line of their nearest membrane gap [µm]: ``-T log Σ exp(-Y/T)``; ``<= 0`` about when a centre
@@ -175,15 +161,11 @@ def probe_max_seepage(params, state, n_membrane: int, law):
     ``Rm`` the mean membrane radius and ``Rp`` the slot's radius (the cell's radii do not change
     during a compression, so this is evaluated once per run). Differentiable (exact derivatives of
     the analytic solver)."""
-    from jaxseep import analytic
-    from jaxseep.analytic import _solve
-    from jaxseep.analytic._equilibrium import get_pore
-
     rm = jnp.mean(state.radius[:n_membrane])
     rp = state.radius[n_membrane:]
     p = analytic.Params(kmp=params.kmp * jnp.ones_like(rp), kmm=params.kmm * jnp.ones_like(rp),
                         rm=rm * jnp.ones_like(rp), rp=rp)
-    return _solve._max_seepage(p, law, "auto", get_pore(2)).force
+    return analytic.max_seepage(p, law).force
 
 
 def _gap_push(scene, params, state, n_membrane, gap, active):
@@ -225,12 +207,30 @@ def _margin(scene, params, state, n_membrane, fmax, temperature, gap, active):
 # the scan
 
 
+class Capacities:
+    """The neighbour capacities that the runs of one setup grew to (``spec``: a
+    :class:`jaxseep.dem.NeighborSpec`, or None before any overflow). A proxy run is one
+    compiled program, so an overflow reruns it whole; later runs of the same setup (other
+    parameter values, gradients, finite differences) start from the grown capacities, which do
+    not change the trajectory. Held by the :class:`ProxySetup` the caller holds (shared by its
+    copies), never by the module."""
+
+    __slots__ = ("spec",)
+
+    def __init__(self):
+        self.spec = None
+
+    def __repr__(self):
+        return f"Capacities({self.spec!r})"
+
+
 @dataclasses.dataclass(frozen=True)
 class ProxySetup:
     """The static part of a proxy run (hashable; built by :func:`proxy_setup`) and the traced
     start (``params``, ``state``: the cell before the relaxation at this kmp, the plate resting on
     its top). ``n_relax`` and ``n_chunks * chunk_intervals`` intervals of ``check_every`` steps;
-    ``plate_speed`` [µm/s] of the compression; ``diameter`` [µm] (the ``D`` of ``ε = l/D``)."""
+    ``plate_speed`` [µm/s] of the compression; ``diameter`` [µm] (the ``D`` of ``ε = l/D``);
+    ``capacities``: the neighbour capacities its runs grew to (:class:`Capacities`)."""
 
     scene: object
     n_membrane: int
@@ -244,6 +244,8 @@ class ProxySetup:
     stop_early: bool
     params: object = dataclasses.field(compare=False, hash=False)
     state: object = dataclasses.field(compare=False, hash=False)
+    capacities: Capacities = dataclasses.field(default_factory=Capacities, compare=False,
+                                               hash=False, repr=False)
 
     @property
     def static(self):
@@ -267,13 +269,11 @@ def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] =
     the plate at ``plate_speed`` to ``eps_max``). ``stop_early``: skip the intervals after both the
     event-time proxy and the exact detector have fired (``False``: run to ``eps_max``, e.g. for
     the margin and leak traces)."""
-    from jaxseep.dem._cell import _prepare
-
     if not (0 < eps_max < 1):
         raise ValueError(f"eps_max: must lie in (0, 1), got {eps_max!r}")
     if not (math.isfinite(plate_speed) and plate_speed > 0):
         raise ValueError(f"plate_speed: must be positive and finite, got {plate_speed!r}")
-    config, scene, params, state = _prepare(cell, kmp_ratio, law, dt)
+    config, scene, params, state = prepare(cell, kmp_ratio, law, dt)
     D = float(cell.diameter)
     dt_v = float(params.dt)
     n_int = int(math.ceil(eps_max * D / (plate_speed * dt_v * check_every)))
@@ -347,21 +347,10 @@ def _observe(static, params, state, fmax, gap=None):
     if gap is None:
         gap, yline, active = gap_signed_distances(state, nm)
     else:
-        yline, active = _yline(state, nm, gap)
+        yline, active = probe_distances(state, nm, gap)
     g = _softmin(yline, active, cfg.temperature)
     m, mmax = _margin(static.scene, params, state, nm, fmax, cfg.margin_temperature, gap, active)
     return g, m, mmax, yline, active
-
-
-def _yline(state, nm, gap):
-    x, y = state.pos
-    vx, vy = x[:nm], y[:nm]
-    px, py = x[nm:], y[nm:]
-    g2 = (gap + 1) % nm
-    ex, ey = vx[g2] - vx[gap], vy[g2] - vy[gap]
-    yline = (ex * (py - vy[gap]) - ey * (px - vx[gap])) / jnp.sqrt(ex * ex + ey * ey)
-    active = state.alive[nm:] & (state.ptype[nm:] == CYTOPLASM)
-    return yline, active
 
 
 def _exact(state, nm, active):
@@ -451,7 +440,7 @@ def _chunks(static, carry, fmax, lo, hi, batched=False):
         located inside the step (the IFT derivative of the crossing time)."""
         p = c["params"]
         st, nb, f2 = _step(static, p, c["state"], c["nbrs"], batched)
-        g = _vm(lambda s_, g_: _softmin(*_yline(s_, nm, g_), cfg.temperature), batched)(st, gap)
+        g = _vm(lambda s_, g_: _softmin(*probe_distances(s_, nm, g_), cfg.temperature), batched)(st, gap)
         eps = p.plate_speed * st.time / c["D"]
         fe, eps_e = _cross(c["fe"], c["eps_e"], c["g"], g, c["eps"], eps, 0.0, up=False)
         return dict(c, state=st, nbrs=nb, flags=c["flags"] | f2, g=g, eps=eps, fe=fe,
@@ -537,8 +526,6 @@ def _run_window(static, params0, state0, carry, theta, lo):
     """The windowed proxy: from ``carry`` (the run with the base values up to chunk ``lo``,
     a constant here) the compression continues with ``theta`` (radii included: the neighbour
     table is rebuilt)."""
-    from jaxseep.dem._neighbors import build as build_neighbors
-
     nm = static.n_membrane
     params, state = apply_theta(params0, state0, nm, theta)
     fmax = probe_max_seepage(params, state, nm, static.scene.law)
@@ -556,26 +543,26 @@ def _run_window(static, params0, state0, carry, theta, lo):
     return _result(c, trace)
 
 
-@functools.lru_cache(maxsize=64)
-def _compiled(static, kind, names, windowed):
-    """One jitted program per (setup, mode, parameter names, full run or window).
+def _outputs(static, kind, names, windowed, values, params, state, extra, bound):
+    theta = dict(zip(names, values))
+    if windowed:
+        res = _run_window(static, params, state, extra, theta, bound)
+        aux = res
+    else:
+        res, carry = _run_full(static, params, state, theta, bound)
+        aux = (res, carry) if kind == "plain" else res
+    return jnp.stack([res.eps_event, res.eps_margin]), aux
 
-    Full: ``f(params, state, values, hi)``; window: ``f(params, state, carry, values, lo)``;
-    plain programs return the result (and, full, the carry), the others ``(result, jac)``."""
 
-    def outputs(values, params, state, extra, bound):
-        theta = dict(zip(names, values))
-        if windowed:
-            res = _run_window(static, params, state, extra, theta, bound)
-            aux = res
-        else:
-            res, carry = _run_full(static, params, state, theta, bound)
-            aux = (res, carry) if kind == "plain" else res
-        return jnp.stack([res.eps_event, res.eps_margin]), aux
-
+@functools.partial(jax.jit, static_argnames=("static", "kind", "names", "windowed"))
+def _program(params, state, extra, values, bound, *, static, kind, names, windowed):
+    """One compiled program per (setup, mode, parameter names, full run or window), by jit's
+    own cache. Full: ``extra`` is None and ``bound`` the last chunk; window: ``extra`` the carry
+    and ``bound`` the first chunk. Plain programs return the result (and, full, the carry),
+    the others ``(result, jac)`` with ``jac`` of shape ``(2, n_params)``."""
+    outputs = functools.partial(_outputs, static, kind, names, windowed)
     if kind == "plain":
-        return jax.jit(lambda params, state, extra, values, bound:
-                       outputs(values, params, state, extra, bound)[1])
+        return outputs(values, params, state, extra, bound)[1]
     if kind == "forward":
         jac = jax.jacfwd(outputs, has_aux=True)
     elif kind == "reverse":  # one backward pass: the event-time proxy only
@@ -590,41 +577,28 @@ def _compiled(static, kind, names, windowed):
             return tuple(jnp.stack([v, jnp.full_like(v, jnp.nan)]) for v in d), res
     else:
         raise ValueError(f"mode: expected 'forward' or 'reverse', got {kind!r}")
+    d, res = jac(values, params, state, extra, bound)  # d: tuple over names of (2,)
+    return res, jnp.stack(d, axis=-1)
 
-    def f(params, state, extra, values, bound):
-        d, res = jac(values, params, state, extra, bound)  # d: tuple over names of (2,)
-        return res, jnp.stack(d, axis=-1)  # (2, n_params)
 
-    return jax.jit(f)
+def _compiled(static, kind, names, windowed):
+    return functools.partial(_program, static=static, kind=kind, names=names,
+                             windowed=windowed)
 
 
 def _grow(setup: ProxySetup, res) -> ProxySetup:
-    from jaxseep.dem._driver import _grow as grown_scene
-
-    return dataclasses.replace(setup, scene=grown_scene(setup.scene, res))
-
-
-def _with_neighbors(setup: ProxySetup, spec) -> ProxySetup:
-    return dataclasses.replace(setup, scene=setup.scene.replace(neighbors=spec))
-
-
-#: The neighbour capacities that the runs of a setup grew to, by the setup's static part. A proxy
-#: run is one compiled program, so an overflow reruns it whole (the engine's driver reruns one
-#: chunk); later runs of the same setup (other parameter values, gradients, finite differences)
-#: start from the grown capacities, which do not change the trajectory.
-_GROWN: Dict[ProxySetup, object] = {}
+    return dataclasses.replace(setup, scene=grow_neighbors(setup.scene, res))
 
 
 def _known_capacity(setup: ProxySetup) -> ProxySetup:
-    spec = _GROWN.get(setup.static)
-    return setup if spec is None else _with_neighbors(setup, spec)
+    spec = setup.capacities.spec
+    return setup if spec is None else dataclasses.replace(
+        setup, scene=setup.scene.replace(neighbors=spec))
 
 
 def _remember_capacity(original: ProxySetup, ran: ProxySetup) -> None:
     if ran.scene.neighbors != original.scene.neighbors:
-        if len(_GROWN) >= 256:
-            _GROWN.pop(next(iter(_GROWN)))
-        _GROWN[original.static] = ran.scene.neighbors
+        original.capacities.spec = ran.scene.neighbors
 
 
 def _check(setup, res):
@@ -632,15 +606,13 @@ def _check(setup, res):
     flags = int(np.asarray(res.flags))
     if flags & FLAG_OVERFLOW:
         return _grow(setup, res)
-    if flags:
-        from jaxseep.dem._driver import SimulationError
-        from jaxseep.dem._integrate import describe_flags
-
-        raise SimulationError(f"proxy run unstable ({describe_flags(flags)}); reduce dt")
+    raise_for_flags(flags, "proxy run")
     return None
 
 
-def _theta_values(setup: ProxySetup, names):
+def theta_values(setup: ProxySetup, names):
+    """The setup's values of the parameters ``names`` (Params fields; ``rm``, ``rp``: the mean
+    membrane and cytoplasm radii) [µm, nN, s units], as floats."""
     vals = []
     for n in names:
         if n == "rm":
@@ -657,7 +629,7 @@ def _theta_values(setup: ProxySetup, names):
 def _values(setup, theta, names):
     theta = dict(theta or {})
     names = tuple(names if names is not None else theta)
-    base = dict(zip(names, _theta_values(setup, names)))
+    base = dict(zip(names, theta_values(setup, names)))
     base.update({k: float(v) for k, v in theta.items()})
     dtype = setup.state.pos[0].dtype
     return tuple(base), tuple(jnp.asarray(base[n], dtype) for n in base)
@@ -784,13 +756,13 @@ def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"),
         first = run_proxies(setup, theta)
         cut = _crossing_chunk(setup, first) - window + 1
         if cut >= 0:
-            full = dict(zip(names, _theta_values(setup, names)))
+            full = dict(zip(names, theta_values(setup, names)))
             theta0 = dict(full, **{k: float(v) for k, v in theta.items()})
     setup, names, (res, jac) = _execute(setup, mode, theta, names=names, theta0=theta0,
                                         cut=cut)
     res = jax.tree.map(np.asarray, res)
     jac = np.asarray(jac)
-    values = dict(zip(names, (float(v) for v in _theta_values(setup, names))))
+    values = dict(zip(names, (float(v) for v in theta_values(setup, names))))
     values.update({k: float(v) for k, v in theta.items()})
     values["cut"] = cut
     d_e = {n: float(jac[0, i]) for i, n in enumerate(names) if n in wrt}
@@ -860,31 +832,6 @@ def eps_proxy_grad_mean(setups: Sequence[ProxySetup], wrt: Sequence[str] = ("kmp
                           d_eps_proxy=mean, d_eps_proxy_sem=sem, n_crossed=n, members=members)
 
 
-def cli_grad(cell, args) -> dict:
-    """The ``--grad`` part of ``jaxseep cell --json``: ``eps_proxy`` and ``d_eps_proxy`` (keyed
-    by kmp, kmm, rm; per nN/µm^2 and per µm), the margin proxy, the window and the cost."""
-    window = getattr(args, "grad_window", 2)
-    if window is not None and window < 0:
-        raise ValueError(f"--grad-window must be non-negative, got {window}")
-    setup = proxy_setup(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
-                        dt=args.dt, eps_max=args.eps_max)
-    g = eps_proxy_grad(setup, ("kmp", "kmm", "rm"), window=window or None)
-    out = g.as_dict()
-    out["grad_window"] = window or None
-    out["grad_units"] = {"kmp": "1/(nN/um^2)", "kmm": "1/(nN/um^2)", "rm": "1/um"}
-    return out
-
-
-def cli_grad_text(out: dict) -> str:
-    e = out["eps_proxy"]
-    if e is None:
-        return "event-time proxy: no crossing up to eps_max (no derivative)"
-    d = out["d_eps_proxy"]
-    return (f"event-time proxy ε ≈ {e:.4f}: dε/dkmp = {d['kmp']:.4g} per nN/µm^2, dε/dkmm = "
-            f"{d['kmm']:.4g} per nN/µm^2, dε/dRm = {d['rm']:.4g} per µm (window "
-            f"{out['grad_window']} chunks, {out['grad_wall_time_s']:.1f} s)")
-
-
 # ---------------------------------------------------------------------------------------------
 # ensembles (seeds x parameter values in one jitted, vmapped call; see jaxseep.sweep.sweep_cell)
 
@@ -904,16 +851,13 @@ def ensemble_static(setups: Sequence[ProxySetup]) -> ProxySetup:
                                state=None, diameter=float(first.diameter))
 
 
-@functools.lru_cache(maxsize=16)
-def _compiled_ensemble(static):
-    def f(params, state, diameter):
-        fmax = jax.vmap(lambda p, s: probe_max_seepage(p, s, static.n_membrane,
-                                                       static.scene.law))(params, state)
-        carry = _relax(static, params, state, fmax, batched=True, diameter=diameter)
-        carry, trace = _chunks(static, carry, fmax, 0, static.n_chunks, batched=True)
-        return _result(carry, trace)
-
-    return jax.jit(f)
+@functools.partial(jax.jit, static_argnames=("static",))
+def _ensemble_program(params, state, diameter, *, static):
+    fmax = jax.vmap(lambda p, s: probe_max_seepage(p, s, static.n_membrane,
+                                                   static.scene.law))(params, state)
+    carry = _relax(static, params, state, fmax, batched=True, diameter=diameter)
+    carry, trace = _chunks(static, carry, fmax, 0, static.n_chunks, batched=True)
+    return _result(carry, trace)
 
 
 def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
@@ -923,8 +867,6 @@ def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
     chunks skipped only when every member is done. ``place(tree) -> tree`` may put the stacked
     inputs on devices (``jaxseep.sweep`` shards the batch axis); outputs are host arrays with a
     leading member axis (padding, if any, is the caller's to strip)."""
-    from jaxseep.dem._state import stack_trees
-
     original = ensemble_static(setups)
     static = _known_capacity(original)
     params = stack_trees([s.params for s in setups])
@@ -933,18 +875,12 @@ def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
     args = (params, state, diameter)
     if place is not None:
         args = place(args)
-    for _ in range(6):
-        res = _compiled_ensemble(static.static)(*args)
-        flags = int(np.bitwise_or.reduce(np.atleast_1d(np.asarray(res.flags))))
-        if not flags & FLAG_OVERFLOW:
-            _remember_capacity(original, static)
-            break
-        static = _grow(static, res)
-    else:
-        raise RuntimeError("ensemble: the neighbour list kept overflowing")
-    if flags:
-        from jaxseep.dem._driver import SimulationError
-        from jaxseep.dem._integrate import describe_flags
 
-        raise SimulationError(f"ensemble run unstable ({describe_flags(flags)}); reduce dt")
+    def call(scene):
+        res = _ensemble_program(*args, static=dataclasses.replace(static.static, scene=scene))
+        return res, res.flags, res
+
+    scene, res, flags = rerun_on_overflow(call, static.scene)
+    _remember_capacity(original, dataclasses.replace(static, scene=scene))
+    raise_for_flags(flags, "ensemble run")
     return jax.tree.map(np.asarray, res)

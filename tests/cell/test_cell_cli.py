@@ -1,10 +1,11 @@
-"""``jaxseep cell`` and ``jaxseep cell init`` (issue 5): JSON contract, files, errors."""
+"""``jaxseep cell`` and ``jaxseep cell init``: JSON contract, files, errors."""
 
 import json
 
 import numpy as np
 import pytest
 
+from jaxseep import cell as jc
 from jaxseep.cli import main
 
 
@@ -60,7 +61,8 @@ def test_cell_text_output(capsys):
 
 
 def test_cell_init(capsys, tmp_path):
-    from jaxseep.dem import CellConfig, io
+    from jaxseep.dem import io
+    from jaxseep.cell import CellConfig
 
     f = tmp_path / "c.npz"
     code, out, err = run(capsys, "cell", "init", "--small", "--seed", "0", "--out", str(f),
@@ -68,7 +70,7 @@ def test_cell_init(capsys, tmp_path):
     assert code == 0, err
     d = json.loads(out)
     assert d["n_membrane"] == 60 and d["file"] == str(f)
-    cell = io.load_cell(f, config=CellConfig.small(), seed=0)
+    cell = jc.load_cell_file(f, config=CellConfig.small(), seed=0)
     assert cell.diameter == pytest.approx(d["diameter"])
 
 

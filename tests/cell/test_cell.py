@@ -1,4 +1,4 @@
-"""The cell experiment (SPEC §2, issue 5): initialisation, shipped default cells, compression,
+"""The cell experiment (docs/theory.md §2): initialisation, shipped default cells, compression,
 seepage before compression, checkpoint and resume.
 
 Dynamics run on the reduced cell (``CellConfig.small()``: 60 membrane, 136 cytoplasm
@@ -12,9 +12,9 @@ import jax
 import numpy as np
 import pytest
 
-from jaxseep.dem import (DEFAULT_SEEDS, CellConfig, compress, eps_star_summary, initialise_cell,
-                         io, load_cell, seepage_test)
-from jaxseep.dem._cell import _cache_name, _data_dir
+from jaxseep.dem import io
+from jaxseep.cell import DEFAULT_SEEDS, CellConfig, compress, eps_star_summary, initialise_cell, load_cell, seepage_test
+from jaxseep.cell import cache_name, data_dir
 
 
 @pytest.fixture(scope="module")
@@ -193,7 +193,7 @@ def test_ensemble_summary():
 
 
 def test_batched_ensemble_equals_sequential(small_cell):
-    from jaxseep.dem import compress_ensemble
+    from jaxseep.cell import compress_ensemble
 
     other = load_cell(1, CellConfig.small())
     seq = compress_ensemble([small_cell, other], 0.0762, eps_max=0.1)

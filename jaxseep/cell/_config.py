@@ -1,0 +1,148 @@
+"""The recipe of the paper's cell (docs/cell.md): what the paper states, what is chosen here,
+and the engine parameters and scene it gives.
+
+Units: µm, s, nN (stiffnesses of laws (5), (15), (17) in nN/µm^2 = 1e3 N/m^2).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from typing import Optional
+
+import numpy as np
+
+from jaxseep.contact import get_law
+from jaxseep.dem import NeighborSpec, Params, make_scene
+
+__all__ = ["CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene"]
+
+PAPER_TABLE = {0.0445: 0.22, 0.0593: 0.46, 0.0667: 0.49, 0.0711: 0.54, 0.0741: 0.57,
+               0.0762: 0.63}
+
+#: Seeds whose default cells ship as package data (``jaxseep/data``).
+DEFAULT_SEEDS = tuple(range(8))
+
+FORMAT = 1  #: version of the cell recipe and files (part of every digest)
+_FAR = 1.0e4  # µm: position of a boundary that is switched off
+
+
+@dataclasses.dataclass(frozen=True)
+class CellConfig:
+    """The recipe of a cell (frozen, hashable; :meth:`digest` names it in caches).
+
+    Stated by the paper (docs/theory.md §2, docs/cell.md): ``n_membrane`` = 155, ``rm`` = 0.15 µm, ``ring_radius`` =
+    15 µm, ``n_cytoplasm`` = 450 (before division), ``r_cytoplasm0`` = 0.2 µm, ``rp`` = 0.35 µm,
+    ``adhesion_k`` = 1e-2 nN/µm, ``adhesion_cutoff`` = 0.3 µm, ``law``.
+
+    Chosen here (docs/cell.md says why): ``kmm`` [nN/µm^2]; ``init_kmp_ratio`` (kmp/kmm during the
+    initialisation); ``k_cytoplasm``, ``k_membrane`` (None: = kmm), ``k_wall`` (None: = kmm)
+    [nN/µm^2]; ``bond_rest`` [µm] (ring-spring rest length, centre to centre); ``density``
+    [nN s^2/µm^3] (mass = density x area: a fictitious inertia for quasi-static runs);
+    ``drag`` [nN s/µm] (global viscous damping ``-drag v`` of the Verlet integrator);
+    ``membrane_mobility`` (``State.mobile`` of the membrane particles: their acceleration is
+    divided by ``1 / membrane_mobility``, a mass scaling); ``dt`` [s]; ``growth_time`` [s] (time
+    for the radii to grow from 0.2 to 0.35 µm, division included); ``relax_time`` [s] (free
+    relaxation after growth); ``settle_time`` [s] (relaxation on the adhesive base).
+
+    Changing any field changes :meth:`digest`, so cached cells are never reused for another
+    recipe. ``CellConfig.small()`` is a reduced cell for tests.
+    """
+
+    n_membrane: int = 155
+    rm: float = 0.15
+    ring_radius: float = 15.0
+    n_cytoplasm: int = 450
+    r_cytoplasm0: float = 0.2
+    rp: float = 0.35
+    law: str = "linear"
+    adhesion_k: float = 1e-2
+    adhesion_cutoff: float = 0.3
+    kmm: float = 10.0
+    init_kmp_ratio: float = 0.2
+    k_cytoplasm: float = 0.245
+    k_membrane: Optional[float] = None
+    k_wall: Optional[float] = None
+    bond_rest: float = 0.05
+    density: float = 2e-3
+    drag: float = 1.5e-3
+    membrane_mobility: float = 0.1
+    dt: float = 0.01
+    growth_time: float = 150.0
+    relax_time: float = 40.0
+    settle_time: float = 40.0
+
+    def __post_init__(self):
+        for name in ("n_membrane", "n_cytoplasm"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or v < 3:
+                raise ValueError(f"{name}: must be an integer >= 3, got {v!r}")
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name in ("n_membrane", "n_cytoplasm", "law") or v is None:
+                continue
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{f.name}: must be positive and finite, got {v!r}")
+        get_law(self.law)  # ValueError naming the law
+        if self.rp <= self.r_cytoplasm0:
+            raise ValueError(f"rp: must exceed r_cytoplasm0 ({self.r_cytoplasm0}), got {self.rp}")
+        if self.ring_radius <= 2 * (self.rm + self.r_cytoplasm0):
+            raise ValueError(f"ring_radius: too small for the particles, got {self.ring_radius}")
+
+    @classmethod
+    def small(cls, **changes) -> "CellConfig":
+        """A reduced cell for tests and quick looks: 60 membrane particles on a 5.8 µm circle
+        and 68 -> 136 cytoplasm particles (the paper's ratios n_c / n_m^2 and R / n_m)."""
+        base = dict(n_membrane=60, ring_radius=5.8, n_cytoplasm=68, growth_time=60.0,
+                    relax_time=20.0, settle_time=20.0)
+        base.update(changes)
+        return cls(**base)
+
+    def replace(self, **changes) -> "CellConfig":
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def n(self) -> int:
+        """Particles in the state (membrane + preallocated cytoplasm slots)."""
+        return self.n_membrane + 2 * self.n_cytoplasm
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def digest(self) -> str:
+        """SHA-256 of the recipe (and the cell format version): the cache key."""
+        text = json.dumps({"format": FORMAT, **self.as_dict()}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def cell_params(config: CellConfig, kmp_ratio: Optional[float] = None, **changes) -> Params:
+    """Engine :class:`~jaxseep.dem.Params` of a cell at ``kmp / kmm = kmp_ratio`` (default:
+    ``config.init_kmp_ratio``), with the wall at ``y = 0``, adhesion, the plate and growth off;
+    ``changes`` override fields."""
+    ratio = config.init_kmp_ratio if kmp_ratio is None else float(kmp_ratio)
+    if not (math.isfinite(ratio) and ratio > 0):
+        raise ValueError(f"kmp_ratio: must be positive and finite, got {kmp_ratio!r}")
+    kmm = float(config.kmm)
+    p = Params(kmp=ratio * kmm, kmm=kmm,
+               k_membrane=kmm if config.k_membrane is None else config.k_membrane,
+               k_cytoplasm=config.k_cytoplasm,
+               k_wall=kmm if config.k_wall is None else config.k_wall,
+               drag=config.drag, density=config.density, wall_y=0.0, plate_y0=_FAR, plate_speed=0.0,
+               adhesion_k=0.0, adhesion_cutoff=config.adhesion_cutoff, growth_rate=0.0,
+               dt=config.dt)
+    return p.replace(**changes)
+
+
+def cell_scene(config: CellConfig, state, *, growth: bool):
+    """The static scene of a cell: velocity Verlet with drag, ring bonds, bottom wall, top plate, adhesion;
+    ``growth`` only during initialisation (a scene without growth reads pair radii from the
+    neighbour table). The neighbour grid covers the initial ring with margins (wide enough for
+    the flattened cell at ε = 0.7; particles outside it are clipped into the border cells, which
+    stays exact)."""
+    spec = NeighborSpec.for_state(state, capacity=24, cell_capacity=12)  # grown on overflow
+    return make_scene(state, law=config.law, integrator="verlet", neighbors=spec, drag=True,
+                      bonds=True, wall=True, plate=True, adhesion=True, growth=growth)
+
+

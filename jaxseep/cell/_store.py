@@ -1,0 +1,155 @@
+"""Files of the cell experiment: the cache and package data of initialised cells, cell files and
+compression checkpoints, all in the verified container of :mod:`jaxseep.dem.io`."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxseep.cell._build import Cell, initialise_cell
+from jaxseep.cell._config import CellConfig
+from jaxseep.cell._loop import concat_records
+from jaxseep.dem import CYTOPLASM, MEMBRANE, NeighborSpec, Params, build_neighbors, make_state
+from jaxseep.dem.io import CheckpointError, flatten_tree, load_npz, save_npz, unflatten_tree
+
+__all__ = ["cache_dir", "data_dir", "cache_name", "load_cell", "save_cell", "load_cell_file",
+           "save_checkpoint", "load_checkpoint"]
+
+
+def cache_dir() -> Path:
+    """On-disk cache of initialised cells: ``$JAXSEEP_CACHE`` or ``~/.cache/jaxseep``."""
+    root = os.environ.get("JAXSEEP_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "jaxseep"
+
+
+def data_dir() -> Path:
+    """The package data folder of the shipped cells."""
+    return Path(__file__).resolve().parents[1] / "data"
+
+
+def cache_name(config: CellConfig, seed: int) -> str:
+    """The file name of a cell of ``config`` and ``seed`` in the cache and the package data."""
+    return f"cell-{config.digest()[:16]}-seed{int(seed)}.npz"
+
+
+def load_cell(seed: int = 0, config: Optional[CellConfig] = None, *, cache: bool = True,
+              progress=None) -> Cell:
+    """The initialised cell of ``seed`` and ``config``: from the package data (default cells,
+    :data:`DEFAULT_SEEDS`), else from the on-disk cache (:func:`cache_dir`), else computed by
+    :func:`initialise_cell` and written to the on-disk cache (``cache=False``: no cache)."""
+    config = CellConfig() if config is None else config
+    if cache:
+        name = cache_name(config, seed)
+        for folder in (data_dir(), cache_dir() / "cells"):
+            path = folder / name
+            if path.exists():
+                return load_cell_file(path, config=config, seed=seed)
+    cell = initialise_cell(seed, config, progress=progress)
+    if cache:
+        folder = cache_dir() / "cells"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            save_cell(folder / cache_name(config, seed), cell)
+        except OSError:
+            pass  # a read-only home: the cell is still returned
+    return cell
+
+
+
+
+def save_cell(path, cell) -> Path:
+    """Write an initialised :class:`Cell` (state, stages, measurements) to ``path``
+    atomically, in the verified container of :func:`jaxseep.dem.io.save_npz`."""
+    meta = {"config": cell.config.digest(), "seed": cell.seed,
+            "config_fields": cell.config.as_dict(),
+            "summary": {k: cell.summary()[k] for k in ("diameter", "width", "membrane_tension",
+                                                       "min_bond_force", "cytoplasm_pressure",
+                                                       "mean_cc_overlap", "leaked")},
+            "steps": cell.steps, "wall_time_s": cell.wall_time_s,
+            "stages": list(cell.stages)}
+    arrays = flatten_tree("state", cell.state)
+    for k, name in enumerate(cell.stages):
+        x, y, r, alive = cell.stages[name]
+        arrays[f"stage{k}_xyr"] = np.stack([x, y, r]).astype(np.float32)
+        arrays[f"stage{k}_alive"] = np.asarray(alive, bool)
+    return save_npz(path, "cell", meta, arrays)
+
+
+def load_cell_file(path, *, config=None, seed: Optional[int] = None) -> Cell:
+    """Read a cell written by :func:`save_cell`; ``config`` and ``seed``, if given, must match
+    the file's (else :class:`CheckpointError`)."""
+    expect = {}
+    if config is not None:
+        expect["config"] = config.digest()
+    if seed is not None:
+        expect["seed"] = int(seed)
+    meta, arrays = load_npz(path, "cell", expect)
+    cfg = CellConfig(**meta["config_fields"])
+    if cfg.digest() != meta["config"]:
+        raise CheckpointError(f"{path}: the stored recipe does not match its digest")
+    like, _ = _initial_state_like(cfg)
+    # cells are stored in float64; without jax_enable_x64 they load as float32 (not bit exact)
+    state = unflatten_tree("state", arrays, like, path, strict_dtype=False)
+    stages = {}
+    for k, name in enumerate(meta["stages"]):
+        xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
+        stages[name] = (xyr[0], xyr[1], xyr[2], arrays[f"stage{k}_alive"])
+    return Cell(config=cfg, seed=int(meta["seed"]), state=state, stages=stages,
+                steps=int(meta.get("steps", 0)), wall_time_s=0.0, **meta["summary"])
+
+
+def _initial_state_like(cfg):
+    """A state of the right structure, shapes and dtypes for ``cfg`` (no random placement)."""
+    nm, n = cfg.n_membrane, cfg.n
+    zeros = np.zeros(n)
+    ptype = np.concatenate([np.full(nm, MEMBRANE), np.full(n - nm, CYTOPLASM)])
+    ring = np.arange(nm)
+    partners = np.stack([(ring - 1) % nm, (ring + 1) % nm], axis=1)
+    st = make_state((jnp.asarray(zeros), jnp.asarray(zeros)), np.ones(n), ptype,
+                    bond_partner=partners, bond_rest=np.ones((nm, 2)),
+                    mobile=(np.ones(n), np.ones(n)))
+    return st, None
+
+
+
+
+def save_checkpoint(path, *, meta, scene, state, nbrs, params, done, count, records,
+                    relax_steps) -> Path:
+    """Save a compression in progress (after a compiled chunk): everything needed to continue
+    it exactly."""
+    spec = dataclasses.asdict(scene.neighbors)
+    arrays = {}
+    arrays.update(flatten_tree("state", state))
+    arrays.update(flatten_tree("nbrs", nbrs))
+    arrays.update(flatten_tree("params", params))
+    arrays["done"] = np.asarray(done)
+    arrays["count"] = np.asarray(count)
+    for name, a in concat_records(records).items():
+        arrays[f"rec_{name}"] = a
+    header = dict(meta, neighbors=spec, relax_steps=int(relax_steps))
+    return save_npz(path, "checkpoint", header, arrays)
+
+
+def load_checkpoint(path, *, meta, like_state, scene):
+    """Read a checkpoint of the run described by ``meta`` (every key must match). Returns
+    ``(scene, state, nbrs, params, (done, count, records), relax_steps)``."""
+    fmeta, arrays = load_npz(path, "checkpoint", meta)
+    spec_d = dict(fmeta["neighbors"])
+    spec_d["origin"] = tuple(spec_d["origin"])
+    spec_d["shape"] = tuple(spec_d["shape"])
+    spec = NeighborSpec(**spec_d)
+    scene = scene.replace(neighbors=spec)
+    state = unflatten_tree("state", arrays, like_state, path)
+    nbrs = unflatten_tree("nbrs", arrays, build_neighbors(spec, state), path)
+    like_params = jax.tree.map(lambda x: np.asarray(x, np.asarray(like_state.radius).dtype),
+                               Params())
+    params = unflatten_tree("params", arrays, like_params, path)
+    records = [{k[4:]: v for k, v in arrays.items() if k.startswith("rec_")}]
+    start = (jnp.asarray(arrays["done"]), jnp.asarray(arrays["count"]), records)
+    return scene, state, nbrs, params, start, int(fmeta["relax_steps"])
