@@ -1,7 +1,7 @@
 """The default initialised cells shipped as package data (``jaxseep/data``), and their check.
 
 ``python -m benchmarks.cell_data --write`` initialises the default cell (``CellConfig()``) of
-every seed in :data:`jaxseep.jc.DEFAULT_SEEDS` from scratch and writes it to ``jaxseep/data``.
+every seed in :data:`jaxseep.cell.DEFAULT_SEEDS` from scratch and writes it to ``jaxseep/data``.
 As a suite (``python -m benchmarks --only cell_data``) it regenerates them (``--quick``: seed 0)
 and checks that each is *bit for bit* the shipped file's state, and records the geometry of
 every cell (D, width, tension, pressure) and the initialisation cost in
@@ -20,9 +20,8 @@ def _cells(seeds, write):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from jaxseep.dem import io
-    from jaxseep.cell import CellConfig, DEFAULT_SEEDS, initialise_cell
-    from jaxseep.cell import cache_name, data_dir
+    from jaxseep import cell as jc
+    from jaxseep.cell import DEFAULT_SEEDS, CellConfig, cache_name, data_dir, initialise_cell
 
     config = CellConfig()
     rows = []
@@ -30,7 +29,7 @@ def _cells(seeds, write):
         t0 = time.perf_counter()
         cell = initialise_cell(seed, config)
         wall = time.perf_counter() - t0
-        path = _data_dir() / _cache_name(config, seed)
+        path = data_dir() / cache_name(config, seed)
         identical = None
         if write:
             jc.save_cell(path, cell)

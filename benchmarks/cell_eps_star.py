@@ -1,6 +1,6 @@
 """ε* against kmp/kmm over an ensemble of seeds, beside the paper's table (docs/theory.md §2, issue 5).
 
-For each ratio the default cells of the seeds (package data, :data:`jaxseep.jc.DEFAULT_SEEDS`)
+For each ratio the default cells of the seeds (package data, :data:`jaxseep.cell.DEFAULT_SEEDS`)
 are compressed with the shipped defaults (plate 0.025 µm/s, dt 0.01 s, to ε = 0.7; ratios above
 the paper's range to ε = 0.85) and ``ε*`` is recorded per seed, with mean and spread over the
 seeds that seeped. Three groups of ratios:

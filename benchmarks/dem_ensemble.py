@@ -4,9 +4,9 @@ cells against the same ``B`` cells one after another.
 The work: the default (paper's) cell, ``CellConfig()``: 155 membrane + 900 cytoplasm particles
 (1055 slots), members differing by seed (the 8 shipped cells) and kmp/kmm ratio (4 values), all
 32 (seed, ratio) pairs distinct. Each member is first relaxed at its own kmp with the plate at
-rest (``relax_time``, untimed, as :func:`jaxseep.jc.compress` does), then timed over the first
+rest (``relax_time``, untimed, as :func:`jaxseep.cell.compress` does), then timed over the first
 ``n_steps`` of its compression (plate at 0.025 µm/s, the exact seepage test and the plate force
-every 25 steps): the chunk :func:`jaxseep.jc.compress` runs. Every call restarts from the same
+every 25 steps): the chunk :func:`jaxseep.cell.compress` runs. Every call restarts from the same
 relaxed states, so every round does the same work. A fixed number of steps, not a run until
 seepage, so every member costs the same.
 

@@ -1,6 +1,6 @@
 """DEM ensembles through the proxies: seeds x kmp ratios in one jitted, vmapped call
 (:func:`jaxseep.sweep.sweep_cell`) against the same cells one after another
-(:func:`jaxseep.jc.run_proxies`), and the same ensemble sharded over 4 forced CPU devices
+(:func:`jaxseep.cell.run_proxies`), and the same ensemble sharded over 4 forced CPU devices
 (``XLA_FLAGS=--xla_force_host_platform_device_count=4``, a subprocess).
 
 Throughput in cell-steps per second (engine steps of one cell, relaxation included), best of

@@ -4,7 +4,7 @@
 ``k_cytoplasm`` (not given by the paper; the default cell uses 0.245 nN/µm^2) so that the
 event-time proxy of ε* matches the paper's six (kmp/kmm, ε*) pairs, through the package's optax
 loop (log space, Gauss-Newton steps from the windowed forward-mode derivatives and secants), then
-verifies the fitted value with the exact detector (a full :func:`jaxseep.jc.compress` of every
+verifies the fitted value with the exact detector (a full :func:`jaxseep.cell.compress` of every
 member). Default cell, the shipped protocol (plate 0.025 µm/s, dt 0.01 s), ``eps_max`` 0.8 (so a
 ratio may rise above the paper's 0.63).
 

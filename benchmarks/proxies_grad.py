@@ -3,7 +3,7 @@
 On the reduced cell (``CellConfig.small()``, seed 0, plate at 0.25 µm/s) at three ratios of the
 paper's range (0.0593, 0.0667, 0.0762):
 
-- the event-time proxy against the exact ``ε*`` of :func:`jaxseep.jc.compress`;
+- the event-time proxy against the exact ``ε*`` of :func:`jaxseep.cell.compress`;
 - the windowed forward-mode derivative (``window=2`` chunks of 250 steps) of the event-time
   proxy with respect to kmp, kmm, Rm against central finite differences of the same windowed
   proxy (relative step 1e-7; 1e-5 and 1e-6 for kmp too: the windowed proxy is smooth only on
@@ -14,7 +14,7 @@ paper's range (0.0593, 0.0667, 0.0762):
 - float32: the same windowed derivative in single precision;
 - temperature: the proxy and its derivative at T = 0.003, 0.01, 0.03 µm;
 - the seed mean: the derivative of the event-time proxy averaged over 8 seeds of the reduced
-  cell at each ratio (:func:`jaxseep.jc.eps_proxy_grad_mean`), its standard error, the mean of
+  cell at each ratio (:func:`jaxseep.cell.eps_proxy_grad_mean`), its standard error, the mean of
   the members' central differences, and the secant of the mean exact ``ε*`` between ratios;
 - cost: a plain proxy run, a 3-parameter windowed forward gradient and a 3-parameter full-run
   forward gradient, timed interleaved in one process (best of ``reps``).

@@ -145,7 +145,7 @@ def calibrate_max_seepage(params: analytic.Params, target_force: float, param: s
 class EpsCalibration:
     """:func:`calibrate_eps_star`: ``param``, its fitted ``value`` (nN/µm^2 for stiffnesses, µm
     for radii), ``kmp_ratio`` there, ``eps_star`` (the exact detector's ε* of a full
-    :func:`jaxseep.dem.compress` at that value: the verification), ``eps_proxy`` (the event-time
+    :func:`jaxseep.cell.compress` at that value: the verification), ``eps_proxy`` (the event-time
     proxy there), ``target_eps``, optimiser ``steps``, ``evaluations`` (proxy runs),
     ``converged``, ``history`` (loss per step), ``trace`` (value, proxy, derivative of each
     evaluation), ``wall_time_s``."""
@@ -184,8 +184,8 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     """The value of ``param`` (``kmp`` by default; ``kmm``, ``rm``, ``k_cytoplasm``) for which
     ``cell`` (default: the default cell of seed 0) first seeps at ``ε = target_eps``, the others
     fixed, by :func:`fit` on ``(eps_proxy - target)^2`` with the event-time proxy and its
-    windowed forward-mode derivative (:func:`jaxseep.dem.eps_proxy_grad`), then verified with the
-    exact detector (:func:`jaxseep.dem.compress` at the fitted kmp; for the other parameters the
+    windowed forward-mode derivative (:func:`jaxseep.cell.eps_proxy_grad`), then verified with the
+    exact detector (:func:`jaxseep.cell.compress` at the fitted kmp; for the other parameters the
     exact test run inside the proxy's own scan, which gives the same ε* as ``compress``;
     ``verify=False`` skips it).
 
@@ -201,7 +201,7 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
     best evaluation. ``kmp_ratio``: the start
     (default: the cell's 0.0762 for ``kmp``). A run that holds to ``eps_max`` (or seeps before
     the compression) counts as ``ε = eps_max`` (or 0) with the derivative of the last run that
-    crossed. ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``dt``,
+    crossed. ``setup_kw``: :func:`jaxseep.cell.proxy_setup` options (``plate_speed``, ``dt``,
     ``check_every``, ...). ``tol``: stop when ``|eps_proxy - target| <= tol``.
     """
     from jaxseep import cell as P
@@ -308,7 +308,7 @@ class TableFit:
     (``ratios``, ``targets``) and the ``seeds``; per seed and ratio (lists ``[seed][ratio]``) the
     event-time proxy at the start (``eps_proxy_start``) and at the fitted value
     (``eps_proxy``), the exact detector's ε* on the proxy's own trajectory at the start
-    (``eps_exact_start``) and ε* of a full :func:`jaxseep.dem.compress` at the fitted value
+    (``eps_exact_start``) and ε* of a full :func:`jaxseep.cell.compress` at the fitted value
     (``eps_star``, the verification; ``eps_star`` None where ``verify=False``), with its
     ``status``; a member that seeped during the relaxation has ε = 0 in all of these, one that
     held to ``eps_max`` None (proxies: ``eps_max``); ``rms_*``/``max_dev_*`` [ε]: root mean
@@ -353,7 +353,7 @@ class TableFit:
 
 
 #: Parameters of :func:`fit_eps_table`: the stiffnesses the paper does not state (docs/theory.md §2),
-#: fields of both :class:`jaxseep.dem.Params` and :class:`jaxseep.dem.CellConfig`.
+#: fields of both :class:`jaxseep.dem.Params` and :class:`jaxseep.cell.CellConfig`.
 TABLE_PARAMS = ("k_cytoplasm", "k_membrane", "k_wall")
 
 
@@ -373,14 +373,14 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
                   log: Optional[Callable[[str], None]] = None, **setup_kw) -> TableFit:
     """Fit one unstated DEM parameter (``param``: ``k_cytoplasm`` by default, the
     cytoplasm-cytoplasm contact stiffness; ``k_membrane``, ``k_wall``) to a table of
-    ``(kmp/kmm, ε*)`` (default: the paper's, :data:`jaxseep.dem.PAPER_TABLE`, docs/theory.md §2) over the
-    cells of ``seeds`` (``config``: their :class:`~jaxseep.dem.CellConfig`, default the default
+    ``(kmp/kmm, ε*)`` (default: the paper's, :data:`jaxseep.cell.PAPER_TABLE`, docs/theory.md §2) over the
+    cells of ``seeds`` (``config``: their :class:`~jaxseep.cell.CellConfig`, default the default
     cell), by :func:`fit` (optax, log space) on the mean over the (seed, ratio) members of
     ``(eps_proxy - target)^2``, then verified with the exact detector: a full
-    :func:`jaxseep.dem.compress` of every member at the fitted value (``verify=False`` skips).
+    :func:`jaxseep.cell.compress` of every member at the fitted value (``verify=False`` skips).
 
     Each evaluation runs the event-time proxy of every member and its windowed forward-mode
-    derivative with respect to ``param`` (:func:`jaxseep.dem.eps_proxy_grad`, ``window``
+    derivative with respect to ``param`` (:func:`jaxseep.cell.eps_proxy_grad`, ``window``
     chunks; one member after another: the derivative has no batched form). As in
     :func:`calibrate_eps_star`, one trajectory's ε is rough at small parameter scales and the
     windowed derivative is the short-time response (it underestimates the trend), so the step is
@@ -392,7 +392,7 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
     ``eps_max`` counts as ``ε = eps_max``, one that seeps during the relaxation as 0 (its
     ``J``: its last crossing run's, else the mean of the others'). The result is the best
     evaluation. ``tol``: stop when the rms of the proxy is below it. ``setup_kw``:
-    :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``dt``, ``check_every``,
+    :func:`jaxseep.cell.proxy_setup` options (``plate_speed``, ``dt``, ``check_every``,
     ``relax_time``, ``law``); the verification uses the same protocol. Cost: per evaluation
     about three plain runs per member (the run that finds the crossing, the run up to the
     window, the differentiated window).

@@ -73,7 +73,7 @@ class SweepResult:
         ``n`` (how many were finite; NaN statistics where none). For a DEM sweep also
         ``n_held`` (no seepage up to ``eps_max``: ``ε* >= eps_max``, not averaged) and
         ``n_seeped_before`` (seeped before the compression), as
-        :func:`jaxseep.dem.eps_star_summary` counts them."""
+        :func:`jaxseep.cell.eps_star_summary` counts them."""
         names = list(self.axes)
         if over not in names:
             raise ValueError(f"over: not an axis of this sweep; choose from {names}")
@@ -217,7 +217,7 @@ def shard_tree_batch(tree, mesh: Optional[Mesh] = None):
 def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None,
                devices: Optional[Sequence] = None, **setup_kw) -> SweepResult:
     """``ε*`` of the cell (docs/theory.md §2) over seeds x kmp/kmm ratios, every member in one jitted,
-    vmapped program (:func:`jaxseep.dem._proxies.run_ensemble`), the batch axis sharded over
+    vmapped program (:func:`jaxseep.cell.run_ensemble`), the batch axis sharded over
     ``devices`` (default: all) with the one-axis ``"batch"`` mesh.
 
     Returns a :class:`SweepResult` with axes ``seed`` and ``kmp_ratio`` and values
@@ -227,8 +227,8 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     the protocol (``plate_speed``, ``check_every``, ``eps_max``, ``law``, ``dt``), the cell
     recipe's digest ``config`` and ``wall_time_s``. :meth:`SweepResult.ensemble` gives the
     per-ratio mean/std/min/max over the seeds, :meth:`SweepResult.plot` the ε*-kmp/kmm
-    figure. ``config``: a :class:`jaxseep.dem.CellConfig` (default: the paper's cell);
-    ``setup_kw``: :func:`jaxseep.dem.proxy_setup` options (``plate_speed``, ``eps_max``,
+    figure. ``config``: a :class:`jaxseep.cell.CellConfig` (default: the paper's cell);
+    ``setup_kw``: :func:`jaxseep.cell.proxy_setup` options (``plate_speed``, ``eps_max``,
     ``law``, ``dt``, ...). The CLI: ``jaxseep sweep --dem``.
     """
     import inspect

@@ -1,6 +1,6 @@
 """Differentiable proxies of ``ε*`` and gradients through the whole compression.
 
-``ε*`` (the compression ratio at the first seepage, :func:`jaxseep.dem.compress`) is an *event*:
+``ε*`` (the compression ratio at the first seepage, :func:`jaxseep.cell.compress`) is an *event*:
 in the discrete trajectory it is piecewise constant in every parameter, so its derivative is
 zero almost everywhere and useless. Three smooth proxies are computed along the same
 relaxation + compression scan instead, every ``check_every`` steps (an *interval*):
@@ -49,7 +49,7 @@ at all (``eps_margin`` = NaN, ``margin_max`` < 1): the notebook measures how wel
 ``Σ_i σ(-Y_i / T_leak)`` over the active cytoplasm particles (``σ`` the logistic function),
 recorded at every check; :func:`leak_proxy` evaluates it on a state, and the trace gives it at
 any ε (linear interpolation between checks). It tends to the exact count of
-:func:`jaxseep.dem.seepage_test` as ``T_leak -> 0`` (a particle exactly on a gap line counts
+:func:`jaxseep.cell.seepage_test` as ``T_leak -> 0`` (a particle exactly on a gap line counts
 1/2); for ``T_leak > 0`` every particle at ``Y ~ T_leak`` from a gap line contributes, so it is
 positive before any seepage.
 
@@ -265,7 +265,7 @@ def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] =
                 relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 10,
                 proxy: Optional[ProxyConfig] = None, stop_early: bool = True) -> ProxySetup:
     """The setup of a proxy run of ``cell`` at ``kmp/kmm = kmp_ratio``: same protocol, arguments
-    and defaults as :func:`jaxseep.dem.compress` (relaxation for ``relax_time`` at this kmp, then
+    and defaults as :func:`jaxseep.cell.compress` (relaxation for ``relax_time`` at this kmp, then
     the plate at ``plate_speed`` to ``eps_max``). ``stop_early``: skip the intervals after both the
     event-time proxy and the exact detector have fired (``False``: run to ``eps_max``, e.g. for
     the margin and leak traces)."""
@@ -863,7 +863,7 @@ def _ensemble_program(params, state, diameter, *, static):
 def run_ensemble(setups: Sequence[ProxySetup], *, place=None) -> ProxyResult:
     """Run the proxies of every member of ``setups`` (e.g. seeds x kmp ratios, built by
     :func:`proxy_setup`) as one jitted, vmapped program: batched engine steps
-    (:func:`jaxseep.dem._integrate.step_batched`: one neighbour-rebuild ``cond`` for all),
+    (:func:`jaxseep.dem.step_batched`: one neighbour-rebuild ``cond`` for all),
     chunks skipped only when every member is done. ``place(tree) -> tree`` may put the stacked
     inputs on devices (``jaxseep.sweep`` shards the batch axis); outputs are host arrays with a
     leading member axis (padding, if any, is the caller's to strip)."""

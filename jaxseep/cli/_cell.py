@@ -10,11 +10,10 @@ Units everywhere (text and ``--json``): µm, s, nN; stiffnesses ``kmp``, ``kmm``
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
-from jaxseep.cli._common import positive_float, print_json
+from jaxseep.cli._common import Progress, enable_compile_cache, positive_float, print_json
 
 
 def _config(args):
@@ -176,8 +175,7 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
 
 
 def _init(args) -> int:
-    from jaxseep.cell import initialise_cell, load_cell
-    from jaxseep.dem import io
+    from jaxseep.cell import initialise_cell, load_cell, save_cell
 
     if args.seed < 0:
         raise ValueError(f"--seed must be non-negative, got {args.seed}")
@@ -191,7 +189,7 @@ def _init(args) -> int:
             cell = load_cell(args.seed, config, progress=lambda s, d, t: bar(s, d, t))
     finally:
         bar.close()
-    path = io.save_cell(args.out, cell)
+    path = save_cell(args.out, cell)
     out = dict(cell.summary(), file=str(path), config=config.digest()[:16],
                steps=cell.steps, wall_time_s=cell.wall_time_s)
     if args.png:

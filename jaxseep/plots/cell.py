@@ -64,8 +64,8 @@ def draw_particles(ax, x, y, r, alive, n_membrane, *, values=None, cmap="Blues",
 
 
 def snapshot(result, *, title=None, figsize=None):
-    """The paper's Fig. 11 for a :class:`~jaxseep.dem.Compression` (the state at the first
-    seepage, or at the end) or a :class:`~jaxseep.dem.Cell` (the initialised cell).
+    """The paper's Fig. 11 for a :class:`~jaxseep.cell.Compression` (the state at the first
+    seepage, or at the end) or a :class:`~jaxseep.cell.Cell` (the initialised cell).
 
     The colour scale runs from the 2nd to the 99.5th percentile of the cytoplasm's contact
     loads (darker: higher), so that the load pattern shows."""
@@ -133,7 +133,7 @@ def force_curve(results, *, labels=None, figsize=(5.5, 3.8)):
 
 
 def stages(cell, *, figsize=(12.0, 3.4)):
-    """The initialisation stages of a :class:`~jaxseep.dem.Cell` (the paper's Fig. 10a)."""
+    """The initialisation stages of a :class:`~jaxseep.cell.Cell` (the paper's Fig. 10a)."""
     names = [n for n in ("placed", "grown", "divided", "fully grown", "initialised")
              if n in cell.stages]
     titles = {"placed": "random placement", "grown": "grown to twice the area",

@@ -35,7 +35,7 @@ def leaves_equal(a, b):
 @pytest.mark.parametrize("seed", DEFAULT_SEEDS)
 def test_default_cell_geometry(seed):
     config = CellConfig()
-    assert (_data_dir() / _cache_name(config, seed)).exists(), \
+    assert (data_dir() / cache_name(config, seed)).exists(), \
         "package data is stale: run python -m benchmarks.cell_data --write"
     cell = load_cell(seed)
     assert cell.n_membrane == 155 and cell.n_cytoplasm == 900

@@ -61,7 +61,6 @@ def test_cell_text_output(capsys):
 
 
 def test_cell_init(capsys, tmp_path):
-    from jaxseep.dem import io
     from jaxseep.cell import CellConfig
 
     f = tmp_path / "c.npz"
