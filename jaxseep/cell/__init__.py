@@ -20,7 +20,8 @@ from jaxseep.cell._build import Cell, initialise_cell
 from jaxseep.cell._compress import (Compression, CompressionStart, compress, compress_ensemble,
                                     compress_scan, compression_start, default_observers,
                                     eps_star_summary, prepare)
-from jaxseep.cell._config import DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_params, cell_scene
+from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_params, cell_scene,
+                                  float_dtype)
 from jaxseep.cell._detect import (SeepageTest, gap_signed_distances, inside_polygon, nearest_gap,
                                   probe_distances, seepage_test)
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, PlateForce, concat_records,
@@ -37,7 +38,7 @@ from jaxseep.cell._store import (cache_dir, cache_name, data_dir, load_cell, loa
 
 __all__ = [
     # the recipe
-    "CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene",
+    "CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene", "float_dtype",
     # initialisation, measurement, files
     "Cell", "initialise_cell", "measure", "contact_load", "stability_dt", "check_dt",
     "load_cell", "cache_dir", "data_dir", "cache_name", "save_cell", "load_cell_file",

@@ -15,9 +15,9 @@ from typing import Callable, Optional
 import jax.numpy as jnp
 import numpy as np
 
-from jaxseep.cell._config import CellConfig, cell_params, cell_scene
+from jaxseep.cell._config import CellConfig, cell_params, cell_scene, float_dtype
 from jaxseep.cell._measure import check_dt, measure
-from jaxseep.dem import CYTOPLASM, MEMBRANE, SimulationError, make_state, run
+from jaxseep.dem import CYTOPLASM, MEMBRANE, SimulationError, cast_floats, make_state, run
 
 __all__ = ["Cell", "initialise_cell"]
 
@@ -156,7 +156,8 @@ def _advance(scene, params, state, seconds, chunk, progress=None, label=""):
 
 
 def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
-                    progress: Optional[Callable[[str, int, int], None]] = None) -> Cell:
+                    progress: Optional[Callable[[str, int, int], None]] = None,
+                    dtype=None) -> Cell:
     """Initialise a cell from ``seed`` by the paper's protocol (docs/cell.md), no cache involved.
 
     1. The ring and the random placement (:func:`numpy.random.default_rng` seeded by ``seed``).
@@ -172,13 +173,16 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
 
     Deterministic: the same ``seed`` and ``config`` give the same cell bit for bit on the same
     machine and software. ``progress(stage, steps_done, steps_total)`` is called between chunks.
+    ``dtype``: float64 unless ``"float32"`` is asked for (:func:`jaxseep.cell.float_dtype`).
     See :func:`load_cell` for the cached version.
     """
     config = CellConfig() if config is None else config
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed: must be a non-negative integer, got {seed!r}")
+    dt_float = float_dtype(dtype)
     t0 = _time.perf_counter()
     state, angle = _initial_state(config, int(seed))
+    state = cast_floats(state, dt_float)
     stages = {"placed": _snapshot(state)}
     scene = cell_scene(config, state.replace(radius_target=jnp.maximum(
         state.radius_target, config.rp)), growth=True)
@@ -218,7 +222,7 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
     if not np.allclose(r_c, config.r_cytoplasm0 * math.sqrt(2.0)):
         raise SimulationError("initialise_cell: growth did not reach the division size")
     stages["grown"] = _snapshot(state)
-    state = _divide(config, state, angle)
+    state = cast_floats(_divide(config, state, angle), dt_float)
     stages["divided"] = _snapshot(state)
     state = ramped(state, float(state.time) + t_grow2, "growth after division")
     state = state.replace(bond_rest=jnp.full_like(state.bond_rest, config.bond_rest))

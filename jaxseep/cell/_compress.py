@@ -19,7 +19,7 @@ from jaxseep.cell._build import Cell
 from jaxseep.cell._config import cell_params, cell_scene
 from jaxseep.cell._detect import seepage_test
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, PlateForce, concat_records,
-                                interval_scan, run_intervals)  # noqa: F401
+                                interval_scan, loop_start, run_intervals)
 from jaxseep.cell._measure import check_dt
 from jaxseep.cell._store import load_checkpoint, save_checkpoint
 from jaxseep.dem import build_neighbors, initialize, stack_trees
@@ -304,7 +304,7 @@ def compression_start(cell: Cell, kmp_ratio: Optional[float] = None, *,
 def compress_scan(scene, params, state, nbrs, n_intervals: int, check_every: int,
                   n_membrane: int, *, observers: Optional[Sequence[Callable]] = None,
                   stop_at_seepage: bool = True):
-    """The pure compression loop (:func:`jaxseep.cell.interval_scan`): ``n_intervals``
+    """The pure compression (:func:`jaxseep.cell.interval_scan`): ``n_intervals``
     intervals of ``check_every`` engine steps, each followed by the ``observers`` (default: the
     exact seepage test and the plate force, :func:`default_observers`). Jittable (``scene``,
     ``n_intervals``, ``check_every``, ``n_membrane`` and ``observers`` static), vmappable,
@@ -319,12 +319,11 @@ def compress_scan(scene, params, state, nbrs, n_intervals: int, check_every: int
     ``active`` (false after the stop).
     """
     observers = default_observers(n_membrane) if observers is None else tuple(observers)
-    limit = jnp.asarray(n_intervals if stop_at_seepage else 2 ** 30, jnp.int32)
-    state, nbrs, _, flags, _, rec = interval_scan(
-        scene, params, state, nbrs, jnp.zeros((), bool), jnp.zeros((), jnp.int32), limit,
-        n_intervals=n_intervals, check_every=check_every, observers=observers,
-        event=FirstSeepage() if stop_at_seepage else None)
-    return state, nbrs, flags, rec
+    start = loop_start(scene, params, state, nbrs, observers=observers)
+    out, rec = interval_scan(scene, params, start, n_intervals=n_intervals,
+                             check_every=check_every, observers=observers,
+                             event=FirstSeepage() if stop_at_seepage else None)
+    return out.state, out.nbrs, out.flags, rec
 
 
 def compress_ensemble(cells: Sequence[Cell], kmp_ratio: Optional[float] = None, *,

@@ -12,12 +12,14 @@ import json
 import math
 from typing import Optional
 
+import jax
 import numpy as np
 
 from jaxseep.contact import get_law
 from jaxseep.dem import NeighborSpec, Params, make_scene
 
-__all__ = ["CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene"]
+__all__ = ["CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene",
+           "float_dtype"]
 
 PAPER_TABLE = {0.0445: 0.22, 0.0593: 0.46, 0.0667: 0.49, 0.0711: 0.54, 0.0741: 0.57,
                0.0762: 0.63}
@@ -145,4 +147,23 @@ def cell_scene(config: CellConfig, state, *, growth: bool):
     return make_scene(state, law=config.law, integrator="verlet", neighbors=spec, drag=True,
                       bonds=True, wall=True, plate=True, adhesion=True, growth=growth)
 
+
+def float_dtype(dtype=None):
+    """The floating type a cell is simulated in: float64 unless ``dtype="float32"`` asks for
+    float32 (a documented opt-in). Raises ``ValueError`` naming ``dtype`` when float64 is
+    needed and jax runs in float32 (its default): the cell's first seepage is an instability
+    whose site and ``ε*`` change with the rounding (seed 0 at kmp/kmm = 0.0762: ε* 0.6076 at
+    particle 977 in float64, 0.6452 at particle 478 in float32)."""
+    if dtype is None or np.dtype(dtype) == np.float64:
+        if not jax.config.jax_enable_x64:
+            raise ValueError(
+                "dtype: the cell needs float64, and jax is running in float32 (its default). "
+                "Enable float64 at the start of the program with "
+                "`jax.config.update(\"jax_enable_x64\", True)` (the jaxseep CLI does), or pass "
+                "dtype=\"float32\" to accept results that differ from float64 (another "
+                "particle may seep first)")
+        return np.dtype(np.float64)
+    if np.dtype(dtype) == np.float32:
+        return np.dtype(np.float32)
+    raise ValueError(f"dtype: expected 'float64' or 'float32', got {dtype!r}")
 

@@ -100,8 +100,9 @@ import numpy as np
 from jaxseep import analytic
 from jaxseep.cell._compress import prepare
 from jaxseep.cell._detect import gap_signed_distances, inside_polygon, probe_distances
+from jaxseep.cell._loop import FirstSeepage, Observer, interval_scan, loop_start
 from jaxseep.dem import (FLAG_OVERFLOW, build_neighbors, grow_neighbors, initialize,
-                         raise_for_flags, rerun_on_overflow, stack_trees, step, step_batched)
+                         raise_for_flags, rerun_on_overflow, stack_trees)
 
 __all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "proxy_setup",
            "run_proxies", "eps_proxy", "eps_proxy_grad", "GradResult", "MeanGradResult",
@@ -369,148 +370,126 @@ def _cross(found, eps_c, last, now, eps_last, eps_now, level, up):
     return found | hit, jnp.where(hit, eps, eps_c)
 
 
-def _step(static, params, state, nbrs, batched):
-    if batched:  # ensemble: one un-batched neighbour-rebuild cond for all members
-        return step_batched(static.scene, params, state, nbrs)
-    return step(static.scene, params, state, nbrs)
+@dataclasses.dataclass(frozen=True)
+class _SeepedBefore(Observer):
+    """Observer of the relaxation: ``seeped`` when the indicator ``g`` reached 0 or a centre
+    left the membrane polygon (``ctx["fmax"]``: the probes' analytic maxima)."""
+
+    static: object
+
+    def check(self, carry, ctx, scene, params, state):
+        g, _, _, _, active = _observe(self.static, params, state, ctx["fmax"])
+        return carry, {"seeped": (g <= 0) | _exact(state, self.static.n_membrane, active)}
+
+
+@dataclasses.dataclass(frozen=True)
+class SeepageProxies(Observer):
+    """Observer of the compression: the event-time proxy (its indicator ``g`` after every step,
+    with the gaps assigned at the last check, and its crossing inside the step), the margin
+    proxy and the exact detector at every check, and the leak proxy (see the module
+    docstring). ``ctx``: ``fmax`` (the probes' analytic maxima [nN]) and ``D`` [µm]. Records
+    ``eps``, ``indicator``, ``margin``, ``leak``, ``exact`` and ``answered`` (both the
+    event-time proxy and the exact detector have fired)."""
+
+    static: object
+    per_step = True
+
+    def init(self, ctx, scene, params, state):
+        nm = self.static.n_membrane
+        g0, m0 = _observe(self.static, params, state, ctx["fmax"])[:2]
+        dtype = state.pos[0].dtype
+        nan = jnp.asarray(jnp.nan, dtype)
+        false = jnp.zeros((), bool)
+        zero = jnp.zeros((), dtype)
+        gap = gap_signed_distances(state, nm)[0]
+        return dict(gap=gap, g=g0, m=m0, eps=zero, eps0=zero, fe=false, eps_e=nan, fm=false,
+                    eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0)
+
+    def step(self, c, ctx, scene, params, state):
+        g = _softmin(*probe_distances(state, self.static.n_membrane, c["gap"]),
+                     self.static.proxy.temperature)
+        eps = params.plate_speed * state.time / ctx["D"]
+        fe, eps_e = _cross(c["fe"], c["eps_e"], c["g"], g, c["eps"], eps, 0.0, up=False)
+        return dict(c, g=g, eps=eps, fe=fe, eps_e=eps_e, gmin=jnp.minimum(c["gmin"], g))
+
+    def check(self, c, ctx, scene, params, state):
+        static, nm = self.static, self.static.n_membrane
+        # the margin once per interval, at the check, with the gaps of the interval
+        m = _observe(static, params, state, ctx["fmax"], c["gap"])[1]
+        fm, eps_m = _cross(c["fm"], c["eps_m"], c["m"], m, c["eps0"], c["eps"], 1.0, up=True)
+        # the exact detector, the leak proxy and the gaps assigned for the next interval
+        gap, yline, active = gap_signed_distances(state, nm)
+        ex = _exact(state, nm, active)
+        leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / static.proxy.leak_temperature),
+                                 0.0))
+        hit = ~c["fx"] & ex
+        c = dict(c, gap=gap, m=m, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
+                 fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]), eps0=c["eps"])
+        return c, dict(eps=c["eps"], indicator=c["g"], margin=m, leak=leak, exact=ex,
+                       answered=c["fe"] & c["fx"])
+
+
+@dataclasses.dataclass(frozen=True)
+class _Answered:
+    """Event: both the event-time proxy and the exact detector have fired."""
+
+    def __call__(self, record):
+        return record["answered"]
 
 
 def _vm(fn, batched):
     return jax.vmap(fn) if batched else fn
 
 
-def _advance_steps(static, params, state, nbrs, n, batched=False):
-    def inner(c, _):
-        s, b, f = c
-        s, b, f2 = _step(static, params, s, b, batched)
-        return (s, b, f | f2), None
-
-    zero = jnp.zeros(state.time.shape, jnp.int32)
-    (state, nbrs, fl), _ = jax.lax.scan(inner, (state, nbrs, zero), None, length=n)
-    return state, nbrs, fl
-
-
 def _relax(static, params, state, fmax, batched=False, diameter=None):
-    """The relaxation at this kmp (plate at rest), then the start carry of the compression.
-    ``batched``: leaves carry a leading ensemble axis (``diameter`` then per member)."""
-    nm = static.n_membrane
+    """The relaxation at this kmp (plate at rest), then the start of the compression: a dict
+    of the :class:`LoopState` (``loop``), the compression's ``params``, ``ctx`` and
+    ``before`` (seeped before the plate moved). ``batched``: leaves carry a leading ensemble
+    axis (``diameter`` then per member)."""
     dtype = state.pos[0].dtype
+    shape = state.time.shape
     state, nbrs = _vm(lambda p, s: initialize(static.scene, p.replace(plate_speed=0.0), s),
                       batched)(params, state)
     relax_p = params.replace(plate_speed=jnp.zeros_like(params.plate_speed))
-
-    def observe(p, st, fm):
-        g, _, _, _, active = _observe(static, p, st, fm)
-        return (g <= 0) | _exact(st, nm, active)
-
-    @jax.checkpoint
-    def relax_interval(carry, _):
-        st, nb, fl, bad = carry
-        st, nb, f2 = _advance_steps(static, relax_p, st, nb, static.check_every, batched)
-        return (st, nb, fl | f2, bad | _vm(observe, batched)(relax_p, st, fmax)), None
-
-    shape = state.time.shape
-    (state, nbrs, flags, seeped_before), _ = jax.lax.scan(
-        relax_interval, (state, nbrs, jnp.zeros(shape, jnp.int32), jnp.zeros(shape, bool)), None,
-        length=static.n_relax)
-    state = state.replace(time=jnp.zeros_like(state.time))
-    params = params.replace(plate_speed=jnp.full(shape, static.plate_speed, dtype))
-    g0, m0 = _vm(lambda p, st, fm: _observe(static, p, st, fm)[:2], batched)(params, state, fmax)
-    nan = jnp.full(shape, jnp.nan, dtype)
-    false = jnp.zeros(shape, bool)
     D = jnp.full(shape, static.diameter, dtype) if diameter is None else diameter
-    gap = _vm(lambda st: gap_signed_distances(st, nm)[0], batched)(state)
-    return dict(params=params, state=state, nbrs=nbrs, gap=gap, flags=flags, before=seeped_before,
-                count=jnp.zeros(shape, jnp.int32), g=g0, m=m0, eps=jnp.zeros(shape, dtype),
-                fe=false, eps_e=nan, fm=false, eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0,
-                D=D)
+    ctx = dict(fmax=fmax, D=D)
+    mode = "shared_rebuild" if batched else False
+    obs = (_SeepedBefore(static),)
+    start = loop_start(static.scene, relax_p, state, nbrs, observers=obs, ctx=ctx,
+                       batched=batched)
+    out, rec = interval_scan(static.scene, relax_p, start, n_intervals=static.n_relax,
+                             check_every=static.check_every, observers=obs,
+                             event=FirstSeepage(), ctx=ctx, batched=mode, checkpoint=True)
+    before = jnp.any(rec["seeped"] & rec["active"], axis=-1)
+    state = out.state.replace(time=jnp.zeros_like(out.state.time))
+    params = params.replace(plate_speed=jnp.full(shape, static.plate_speed, dtype))
+    obs = (SeepageProxies(static),)
+    loop = loop_start(static.scene, params, state, out.nbrs, observers=obs, ctx=ctx,
+                      done=before | (out.flags != 0), batched=batched)
+    loop = dataclasses.replace(loop, flags=out.flags)
+    return dict(loop=loop, params=params, ctx=ctx, before=before)
 
 
-def _chunks(static, carry, fmax, lo, hi, batched=False):
-    """Compression chunks ``lo <= k < hi`` (traced bounds; the others, and those after the
-    answer is known, are skipped by a ``lax.cond``; for an ensemble, when every member may
-    skip). Returns ``(carry, trace)``."""
-    nm = static.n_membrane
-    cfg = static.proxy
-    dtype = carry["state"].pos[0].dtype
-    shape = carry["state"].time.shape
-
-    def one_step(c, gap):
-        """One engine step, then the indicator with the interval's gaps and its crossing
-        located inside the step (the IFT derivative of the crossing time)."""
-        p = c["params"]
-        st, nb, f2 = _step(static, p, c["state"], c["nbrs"], batched)
-        g = _vm(lambda s_, g_: _softmin(*probe_distances(s_, nm, g_), cfg.temperature), batched)(st, gap)
-        eps = p.plate_speed * st.time / c["D"]
-        fe, eps_e = _cross(c["fe"], c["eps_e"], c["g"], g, c["eps"], eps, 0.0, up=False)
-        return dict(c, state=st, nbrs=nb, flags=c["flags"] | f2, g=g, eps=eps, fe=fe,
-                    eps_e=eps_e, gmin=jnp.minimum(c["gmin"], g))
-
-    def checks(st):
-        """The exact detector, the leak proxy and the gaps assigned for the next interval."""
-        gap, yline, active = gap_signed_distances(st, nm)
-        ex = _exact(st, nm, active)
-        leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / cfg.leak_temperature), 0.0))
-        return ex, leak, gap
-
-    def interval(c):
-        gap = c["gap"]  # assigned at the previous check (one O(n_c n_m) search per interval)
-        start = c
-        c, _ = jax.lax.scan(lambda cc, _: (one_step(cc, gap), None), c, None,
-                            length=static.check_every)
-        # the margin once per interval, at the check (see the module docstring)
-        m = _vm(lambda p_, s_, f_, g_: _observe(static, p_, s_, f_, g_)[1], batched)(
-            c["params"], c["state"], fmax, gap)
-        fm, eps_m = _cross(c["fm"], c["eps_m"], start["m"], m, start["eps"], c["eps"], 1.0,
-                           up=True)
-        ex, leak, next_gap = _vm(checks, batched)(c["state"])
-        hit = ~c["fx"] & ex
-        c = dict(c, gap=next_gap, m=m, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
-                 count=c["count"] + 1, fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]))
-        return c, dict(eps=c["eps"], indicator=c["g"], margin=c["m"], leak=leak, exact=ex)
-
-    def answered(c):
-        """Nothing left to run: unstable, seeped before the plate moved or (``stop_early``)
-        both the event-time proxy and the exact detector have fired; an ensemble: all members.
-        Checked before every interval, so that a run stops within one interval of its answer
-        (and a neighbour table that overflows after it does not force a rerun)."""
-        done = (c["flags"] != 0) | c["before"]
-        if static.stop_early:
-            done = done | (c["fe"] & c["fx"])
-        return jnp.all(done)
-
-    def no_trace(*lead):
-        z = jnp.zeros(lead + shape, dtype)
-        return dict(eps=z, indicator=z, margin=z, leak=z, exact=jnp.zeros(lead + shape, bool))
-
-    interval_fn = jax.checkpoint(interval)
-
-    def maybe_interval(c, _):
-        return jax.lax.cond(answered(c), lambda c_: (c_, no_trace()), interval_fn, c)
-
-    def run_chunk(c):
-        return jax.lax.scan(maybe_interval, c, None, length=static.chunk_intervals)
-
-    def skip_chunk(c):
-        return c, no_trace(static.chunk_intervals)
-
-    chunk_fn = jax.checkpoint(run_chunk)
-
-    def chunk(c, k):
-        skip = (k < lo) | (k >= hi) | answered(c)
-        return jax.lax.cond(skip, skip_chunk, chunk_fn, c)
-
-    carry, trace = jax.lax.scan(chunk, carry, jnp.arange(static.n_chunks))
-    # (n_chunks, chunk_intervals, *batch) -> (*batch, n_intervals)
-    return carry, {k: jnp.moveaxis(v.reshape((-1,) + shape), 0, -1) for k, v in trace.items()}
+def _chunks(static, carry, lo, hi, batched=False):
+    """Compression chunks ``lo <= k < hi`` of the one loop (traced bounds; the others, and
+    those after the answer is known, are skipped). Returns ``(carry, trace)``."""
+    out, trace = interval_scan(
+        static.scene, carry["params"], carry["loop"],
+        n_intervals=static.n_chunks * static.chunk_intervals, check_every=static.check_every,
+        observers=(SeepageProxies(static),), event=_Answered() if static.stop_early else None,
+        ctx=carry["ctx"], batched="shared_rebuild" if batched else False,
+        chunk_intervals=static.chunk_intervals, lo=lo, hi=hi, checkpoint=True)
+    return dict(carry, loop=out), trace
 
 
-def _result(c, trace):
-    nb = c["nbrs"]
+def _result(carry, trace):
+    loop = carry["loop"]
+    c, nb = loop.observed[0], loop.nbrs
     return ProxyResult(eps_event=c["eps_e"], eps_margin=c["eps_m"], eps_exact=c["eps_x"],
-                       seeped_before=c["before"], margin_max=c["mmax"], indicator_min=c["gmin"],
-                       flags=c["flags"], intervals=c["count"], max_count=nb.max_count,
-                       max_cell=nb.max_cell, max_half=nb.max_half, trace=trace)
+                       seeped_before=carry["before"], margin_max=c["mmax"],
+                       indicator_min=c["gmin"], flags=loop.flags, intervals=loop.count,
+                       max_count=nb.max_count, max_cell=nb.max_cell, max_half=nb.max_half,
+                       trace=trace)
 
 
 def _run_full(static, params0, state0, theta, hi):
@@ -518,7 +497,7 @@ def _run_full(static, params0, state0, theta, hi):
     params, state = apply_theta(params0, state0, static.n_membrane, theta)
     fmax = probe_max_seepage(params, state, static.n_membrane, static.scene.law)
     carry = _relax(static, params, state, fmax)
-    carry, trace = _chunks(static, carry, fmax, 0, hi)
+    carry, trace = _chunks(static, carry, 0, hi)
     return _result(carry, trace), carry
 
 
@@ -530,16 +509,19 @@ def _run_window(static, params0, state0, carry, theta, lo):
     params, state = apply_theta(params0, state0, nm, theta)
     fmax = probe_max_seepage(params, state, nm, static.scene.law)
     params = params.replace(plate_speed=carry["params"].plate_speed)
-    st = carry["state"]
+    loop = carry["loop"]
+    st = loop.state
     if "rm" in theta or "rp" in theta:
         st = st.replace(radius=state.radius, radius_target=state.radius)
     nb = build_neighbors(static.scene.neighbors, st)
-    nb = dataclasses.replace(nb, max_count=jnp.maximum(nb.max_count, carry["nbrs"].max_count),
-                             max_cell=jnp.maximum(nb.max_cell, carry["nbrs"].max_cell),
-                             max_half=jnp.maximum(nb.max_half, carry["nbrs"].max_half),
-                             overflow=nb.overflow | carry["nbrs"].overflow)
-    c = dict(carry, params=params, state=st, nbrs=nb)
-    c, trace = _chunks(static, c, fmax, lo, static.n_chunks)
+    old = loop.nbrs
+    nb = dataclasses.replace(nb, max_count=jnp.maximum(nb.max_count, old.max_count),
+                             max_cell=jnp.maximum(nb.max_cell, old.max_cell),
+                             max_half=jnp.maximum(nb.max_half, old.max_half),
+                             overflow=nb.overflow | old.overflow)
+    c = dict(carry, params=params, loop=dataclasses.replace(loop, state=st, nbrs=nb),
+             ctx=dict(carry["ctx"], fmax=fmax))
+    c, trace = _chunks(static, c, lo, static.n_chunks)
     return _result(c, trace)
 
 
@@ -856,7 +838,7 @@ def _ensemble_program(params, state, diameter, *, static):
     fmax = jax.vmap(lambda p, s: probe_max_seepage(p, s, static.n_membrane,
                                                    static.scene.law))(params, state)
     carry = _relax(static, params, state, fmax, batched=True, diameter=diameter)
-    carry, trace = _chunks(static, carry, fmax, 0, static.n_chunks, batched=True)
+    carry, trace = _chunks(static, carry, 0, static.n_chunks, batched=True)
     return _result(carry, trace)
 
 

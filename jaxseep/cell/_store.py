@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -13,9 +14,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.cell._build import Cell, initialise_cell
-from jaxseep.cell._config import CellConfig
+from jaxseep.cell._config import CellConfig, float_dtype
 from jaxseep.cell._loop import concat_records
-from jaxseep.dem import CYTOPLASM, MEMBRANE, NeighborSpec, Params, build_neighbors, make_state
+from jaxseep.dem import (CYTOPLASM, MEMBRANE, NeighborSpec, Params, build_neighbors, cast_floats,
+                         make_state)
 from jaxseep.dem.io import CheckpointError, flatten_tree, load_npz, save_npz, unflatten_tree
 
 __all__ = ["cache_dir", "data_dir", "cache_name", "load_cell", "save_cell", "load_cell_file",
@@ -39,18 +41,32 @@ def cache_name(config: CellConfig, seed: int) -> str:
 
 
 def load_cell(seed: int = 0, config: Optional[CellConfig] = None, *, cache: bool = True,
-              progress=None) -> Cell:
+              progress=None, dtype=None) -> Cell:
     """The initialised cell of ``seed`` and ``config``: from the package data (default cells,
     :data:`DEFAULT_SEEDS`), else from the on-disk cache (:func:`cache_dir`), else computed by
-    :func:`initialise_cell` and written to the on-disk cache (``cache=False``: no cache)."""
+    :func:`initialise_cell` and written to the on-disk cache (``cache=False``: no cache).
+
+    ``dtype``: the cell is simulated in float64 (``ValueError`` naming ``dtype`` if jax runs in
+    float32) unless ``dtype="float32"`` (:func:`float_dtype`). A cache entry that cannot be
+    read is moved aside (``*.corrupt``) with a :class:`UserWarning` and regenerated; a damaged
+    package-data file raises :class:`jaxseep.dem.io.CheckpointError` (reinstall jaxseep)."""
     config = CellConfig() if config is None else config
+    float_dtype(dtype)  # refuse a float32 trap before any work
     if cache:
         name = cache_name(config, seed)
-        for folder in (data_dir(), cache_dir() / "cells"):
-            path = folder / name
-            if path.exists():
-                return load_cell_file(path, config=config, seed=seed)
-    cell = initialise_cell(seed, config, progress=progress)
+        shipped = data_dir() / name
+        if shipped.exists():
+            return load_cell_file(shipped, config=config, seed=seed, dtype=dtype)
+        cached = cache_dir() / "cells" / name
+        if cached.exists():
+            try:
+                return load_cell_file(cached, config=config, seed=seed, dtype=dtype)
+            except CheckpointError as err:
+                aside = cached.with_name(f"{cached.name}.{os.getpid()}.corrupt")
+                os.replace(cached, aside)
+                warnings.warn(f"{err}; moved it aside to {aside} and regenerating the cell",
+                              UserWarning, stacklevel=2)
+    cell = initialise_cell(seed, config, progress=progress, dtype=dtype)
     if cache:
         folder = cache_dir() / "cells"
         try:
@@ -59,8 +75,6 @@ def load_cell(seed: int = 0, config: Optional[CellConfig] = None, *, cache: bool
         except OSError:
             pass  # a read-only home: the cell is still returned
     return cell
-
-
 
 
 def save_cell(path, cell) -> Path:
@@ -81,9 +95,10 @@ def save_cell(path, cell) -> Path:
     return save_npz(path, "cell", meta, arrays)
 
 
-def load_cell_file(path, *, config=None, seed: Optional[int] = None) -> Cell:
+def load_cell_file(path, *, config=None, seed: Optional[int] = None, dtype=None) -> Cell:
     """Read a cell written by :func:`save_cell`; ``config`` and ``seed``, if given, must match
-    the file's (else :class:`CheckpointError`)."""
+    the file's (else :class:`CheckpointError`); ``dtype`` as for :func:`load_cell`."""
+    dt = float_dtype(dtype)
     expect = {}
     if config is not None:
         expect["config"] = config.digest()
@@ -94,8 +109,7 @@ def load_cell_file(path, *, config=None, seed: Optional[int] = None) -> Cell:
     if cfg.digest() != meta["config"]:
         raise CheckpointError(f"{path}: the stored recipe does not match its digest")
     like, _ = _initial_state_like(cfg)
-    # cells are stored in float64; without jax_enable_x64 they load as float32 (not bit exact)
-    state = unflatten_tree("state", arrays, like, path, strict_dtype=False)
+    state = cast_floats(unflatten_tree("state", arrays, like, path, strict_dtype=False), dt)
     stages = {}
     for k, name in enumerate(meta["stages"]):
         xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
