@@ -15,7 +15,7 @@ interleaved rounds; the first call's time (compilation) is recorded too.
 **Cell scene** (docs/theory.md §2): ``ε*`` and the plate-force curve of seed 0 of the default cell at
 kmp/kmm = 0.0762, against a reference run with the smallest time step (dt/4 = 0.0025 s, float64,
 default plate speed and skin), as dt, the plate speed and the neighbour-list skin vary.
-``compress`` has no skin argument: the skin variants patch ``jaxseep.cell.cell_scene`` for
+``compress`` has no skin argument: the skin variants patch the ``cell_scene`` that ``jaxseep.cell.compress`` calls for
 the run (the neighbour list is exact for any skin: a different skin changes only the cost and
 the floating-point summation order). In ``--quick`` mode no cell run is made: the suite reuses
 seed 0 at 0.0762 from ``results/cell_convergence.json`` (default, dt/2, speed/2; the dt/2 run as
@@ -91,7 +91,7 @@ def _measure(c):
     """One seepage-force measurement of the scene at setting ``c`` (nondimensional: kmm = rm =
     rp = 1): the protocol of ``three_particle_seepage`` with the scene's options exposed."""
     from jaxseep.dem import HeldOrSeeped, gap_signed_distance, three_particle
-    from jaxseep.dem._protocols import bracket_seepage_force
+    from jaxseep.dem import bracket_seepage_force
 
     ratio = c["ratio"]
     scene, params, state = three_particle(ratio, 1.0, 1.0, 1.0, c["law"],
@@ -174,8 +174,8 @@ def check_shipped(rows):
 @contextlib.contextmanager
 def _skin(skin):
     """Run ``compress`` with the neighbour-list skin ``skin`` [µm] (None: the default)."""
+    from jaxseep.cell import _compress as _cell  # the scene the compression builds
     from jaxseep.dem import NeighborSpec
-    from jaxseep.dem import _cell
 
     if skin is None:
         yield

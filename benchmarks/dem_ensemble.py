@@ -17,7 +17,7 @@ median; the relaxation window below: ``rounds - 1`` rounds, at least 2):
 - ``sequential``: the single-member compiled chunk, called for each member in turn.
 - ``batched``: one compiled call over the ensemble, ``compress_ensemble(batched=True)``'s chunk:
   the members advance together; when any member's table is stale, a ``lax.map`` over the
-  members rebuilds the stale ones only (``jaxseep.cell._step_each``).
+  members rebuilds the stale ones only (``jaxseep.dem.step_each``).
 - ``batched_shared_rebuild``: the same with :func:`jaxseep.dem.step_batched` (the batched chunk
   before this suite): one un-batched rebuild ``cond`` taken when *any* member's table is stale,
   which then rebuilds *every* member's table, vmapped.
@@ -109,8 +109,7 @@ def _setup(n_members: int, n_intervals: int, relax_time: float, log=print, start
     import jax.numpy as jnp
 
     from jaxseep import cell as C
-    from jaxseep.dem._driver import _compiled_init
-    from jaxseep.dem._neighbors import build as build_neighbors
+    from jaxseep.dem import build_neighbors, initialize
 
     config = C.CellConfig()
     pairs = members(n_members)
@@ -118,8 +117,8 @@ def _setup(n_members: int, n_intervals: int, relax_time: float, log=print, start
     prepared = [C.prepare(cells[s], r, None, None) for s, r in pairs]
     scene = prepared[0][1]  # one static scene for the ensemble (as compress_ensemble)
     nm = config.n_membrane
-    single = C._chunk_fn(scene, nm, n_intervals, CHECK_EVERY, False)
-    init = _compiled_init(scene, False)
+    single = _chunk_fn(scene, nm, n_intervals, CHECK_EVERY, False)
+    init = jax.jit(lambda p, s: initialize(scene, p, s))
     builder = jax.jit(lambda s: build_neighbors(scene.neighbors, s))
     dt = float(prepared[0][2].dt)
     n_relax = max(1, int(np.ceil(relax_time / dt / CHECK_EVERY)))
@@ -160,7 +159,7 @@ def _setup(n_members: int, n_intervals: int, relax_time: float, log=print, start
 
 
 def _stack(starts):
-    from jaxseep.dem._state import stack_trees
+    from jaxseep.dem import stack_trees
 
     return tuple(stack_trees([s[k] for s in starts]) for k in range(3))
 
@@ -187,8 +186,8 @@ def _unit_costs(setup, reps=20):
     """Seconds of one neighbour-table build and of one engine step (single member)."""
     import jax
 
-    from jaxseep.dem._integrate import step
-    from jaxseep.dem._neighbors import build as build_neighbors
+    from jaxseep.dem import step
+    from jaxseep.dem import build_neighbors
 
     scene = setup["scene"]
     params, state, nbrs = setup["starts"][0]
@@ -222,7 +221,7 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression",
     starts = setup["starts" if phase == "compression" else "starts_relaxation"][:b]
     single = setup["single"]
     n_int = n_steps // CHECK_EVERY
-    batched = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, True)
+    batched = _chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, True)
     stacked = _stack(starts)
     bargs = _batched_args(stacked, b)
     z, f0, lim = jnp.zeros((), jnp.int32), jnp.zeros((), bool), jnp.asarray(2 ** 30, jnp.int32)
@@ -251,7 +250,7 @@ def _time_batch(setup, b, n_steps, rounds, vmap_fn=None, phase="compression",
 
     fns = {"sequential": seq, "batched": bat}
     if shared_rebuild:
-        shared = C._chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, "shared_rebuild")
+        shared = _chunk_fn(setup["scene"], setup["nm"], n_int, CHECK_EVERY, "shared_rebuild")
         fns["batched_shared_rebuild"] = bat_shared
     batched_keys = [k for k in ("batched", "batched_shared_rebuild") if k in fns]
     if vmap_fn is not None:
@@ -352,18 +351,38 @@ def _batched_rebuild_costs(phases, units):
                 / row["sequential"]["seconds_min"])
 
 
-def _vmap_of_single(setup, n_steps):
+def _chunk_fn(scene, nm, n_int, check_every, batched):
+    """One compiled chunk of ``n_int`` intervals of the cell's compression loop
+    (:func:`jaxseep.cell.interval_scan` with the compression's observers): ``f(params, state,
+    nbrs, done, count, limit) -> (state, nbrs, done, flags, count, record)``, ``record`` the
+    tuple ``time, plate_force, seeped, particle, gap, distance, active``."""
+    import dataclasses
+
     import jax
 
     from jaxseep import cell as C
 
+    obs = C.default_observers(nm)
+    names = ("time", "plate_force", "seeped", "particle", "gap", "distance", "active")
+
+    def f(params, state, nbrs, done, count, limit):
+        start = C.loop_start(scene, params, state, nbrs, observers=obs, done=done,
+                             batched=bool(batched))
+        start = dataclasses.replace(start, count=count + start.count)
+        out, rec = C.interval_scan(scene, params, start, n_intervals=n_int,
+                                   check_every=check_every, observers=obs,
+                                   event=C.FirstSeepage(), limit=limit, batched=batched)
+        return out.state, out.nbrs, out.done, out.flags, out.count, tuple(rec[k] for k in names)
+
+    return jax.jit(f)
+
+
+def _vmap_of_single(setup, n_steps):
+    import jax
+
     scene, nm, n_int = setup["scene"], setup["nm"], n_steps // CHECK_EVERY
-
-    def f(params, state, nbrs, done, interval0, limit):
-        return C._compress_chunk(scene, nm, n_int, CHECK_EVERY, params, state, nbrs, done,
-                                 interval0, limit)
-
-    return jax.jit(jax.vmap(f))
+    single = _chunk_fn(scene, nm, n_int, CHECK_EVERY, False)
+    return jax.jit(jax.vmap(single))
 
 
 _CHILD = """
@@ -389,7 +408,7 @@ def _sharded_child(sizes, n_steps, rounds, relax_time, starts_file=None):
     setup = _setup(max(sizes), n_steps // CHECK_EVERY, relax_time, log=lambda m: None,
                    starts_file=starts_file)
     mesh = batch_mesh()
-    fn = C._chunk_fn(setup["scene"], setup["nm"], n_steps // CHECK_EVERY, CHECK_EVERY, True)
+    fn = _chunk_fn(setup["scene"], setup["nm"], n_steps // CHECK_EVERY, CHECK_EVERY, True)
     rows = []
     for b in sizes:
         args = _batched_args(_stack(setup["starts"][:b]), b)

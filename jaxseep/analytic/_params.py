@@ -33,6 +33,18 @@ class Params(NamedTuple):
 
 _FIELDS = Params._fields
 
+#: The ratios the solver resolves, by floating type: ``r = rp/rm`` (the geometry: outside it the
+#: gap's clearance is lost to rounding, e.g. ``(1 + r)^2 - r^2`` at ``r ~ 1e16``) and ``k =
+#: kmp/kmm`` (beyond it the laws' forces overflow or vanish). Inputs outside are refused
+#: (concrete) or come back ``converged=False`` with NaN values and NaN derivatives (traced).
+RANGES = {np.dtype(np.float64): {"r": (1e-8, 1e12), "k": (1e-150, 1e150)},
+          np.dtype(np.float32): {"r": (1e-3, 1e5), "k": (1e-18, 1e18)}}
+
+
+def ratio_range(dtype):
+    """``{"r": (lo, hi), "k": (lo, hi)}``: the supported ``rp/rm`` and ``kmp/kmm``."""
+    return RANGES.get(np.dtype(dtype), RANGES[np.dtype(np.float32)])
+
 
 def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
@@ -68,6 +80,28 @@ def check_params(params: Params) -> None:
     except ValueError:
         described = ", ".join(f"{n}{tuple(s)}" for n, s in zip(_FIELDS, shapes))
         raise ValueError(f"params: the fields do not broadcast together: {described}") from None
+    values = {n: v for n, v in zip(_FIELDS, params)}
+    if all(_is_concrete(v) for v in values.values()):
+        dtype = float_dtype(params)
+        lim = ratio_range(dtype)
+        arr = {n: np.asarray(v, dtype=np.float64) for n, v in values.items()}
+        with np.errstate(all="ignore"):
+            for name, num, den, key in (("rp", "rp", "rm", "r"), ("kmp", "kmp", "kmm", "k")):
+                ratio = arr[num] / arr[den]
+                lo, hi = lim[key]
+                bad = ~(np.isfinite(ratio) & (ratio >= lo) & (ratio <= hi))
+                if np.any(bad):
+                    first = np.broadcast_to(ratio, bad.shape)[bad].flat[0]
+                    raise ValueError(
+                        f"{name}: {num}/{den} = {first:.3g} is outside the range the solver "
+                        f"resolves in {np.dtype(dtype).name}, {lo:g} to {hi:g}; rescale the "
+                        f"inputs or choose parameters within it")
+            force = arr["kmm"] * arr["rm"] * arr["rm"] * np.maximum(1.0, arr["rp"] / arr["rm"])
+            top = float(np.finfo(dtype).max) * 1e-3
+            if np.any(~np.isfinite(force) | (force > top)) or np.any(force == 0):
+                raise ValueError(
+                    f"kmm: the force scale kmm rm^2 (rp/rm) is not representable in "
+                    f"{np.dtype(dtype).name} (overflows or underflows); rescale the units")
 
 
 def check_law(law) -> PowerLaw:
@@ -88,8 +122,9 @@ def float_dtype(params: Params):
 def nondimensional(params: Params):
     """``(k, r, valid)``: ``k = kmp/kmm``, ``r = Rp/Rm`` broadcast together, and a validity mask.
 
-    Invalid entries (non-positive or non-finite inputs) are replaced by 1 so that solvers run on
-    harmless numbers; ``valid`` says which results to trust.
+    Invalid entries (non-positive or non-finite inputs, ratios outside :func:`ratio_range`) are
+    replaced by 1 so that solvers run on harmless numbers; ``valid`` says which results to
+    trust.
     """
     dtype = float_dtype(params)
     kmp, kmm, rm, rp = jnp.broadcast_arrays(*[jnp.asarray(p, dtype) for p in params])
@@ -99,7 +134,10 @@ def nondimensional(params: Params):
     one = jnp.ones_like(kmp)
     k = jnp.where(valid, kmp / jnp.where(valid, kmm, one), one)
     r = jnp.where(valid, rp / jnp.where(valid, rm, one), one)
-    return k, r, valid
+    lim = ratio_range(dtype)
+    valid = valid & (r >= lim["r"][0]) & (r <= lim["r"][1]) & (k >= lim["k"][0]) & (
+        k <= lim["k"][1])
+    return jnp.where(valid, k, one), jnp.where(valid, r, one), valid
 
 
 def scales(params: Params):

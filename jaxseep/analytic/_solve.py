@@ -117,6 +117,22 @@ def _reduced(params: Params, pore: Pore):
     return k, jnp.where(passes, pore.r0, r), valid, passes
 
 
+@jax.custom_jvp
+def _nan_gradient_unless(x, ok, params):
+    """``x`` unchanged, bit for bit; its derivative with respect to every leaf of ``params`` is
+    NaN where not ``ok`` (a ``where`` that puts NaN into an invalid result would otherwise give
+    a silent zero gradient there, which an optimiser reads as a stationary point)."""
+    return x
+
+
+@_nan_gradient_unless.defjvp
+def _nan_gradient_unless_jvp(primals, tangents):
+    x, ok, params = primals
+    tx, _, tp = tangents
+    bad = jnp.where(ok, 0.0, jnp.nan).astype(jnp.result_type(x))
+    return x, tx + bad * sum(jnp.asarray(t) for t in tp)
+
+
 def _zero_where(passes, *values):
     return tuple(jnp.where(passes, jnp.zeros_like(v), v) for v in values)
 
@@ -133,6 +149,7 @@ def _max_seepage(params: Params, law: PowerLaw, method: str, pore: Pore = PAIR) 
         converged = (converged | passes) & valid
     b = eq.branch(law, k, r, a, pore)
     length, force, _ = scales(params)
+    converged = converged & jnp.isfinite(b.f_seep * force) & jnp.isfinite(length)
     out = _zero_where(
         passes,
         b.f_seep * force,
@@ -143,7 +160,10 @@ def _max_seepage(params: Params, law: PowerLaw, method: str, pore: Pore = PAIR) 
         b.f_resist * force,
     )
     cos_beta = jnp.where(passes, 1.0, b.cos_beta)
-    return MaxSeepage(*_nan_where_invalid(converged, *out, cos_beta), converged=converged)
+    ok = converged | (passes & valid)
+    values = (_nan_gradient_unless(v, ok, params)
+              for v in _nan_where_invalid(converged, *out, cos_beta))
+    return MaxSeepage(*values, converged=converged)
 
 
 def max_seepage(params: Params, law="linear", *, method: str = "auto", pore=2) -> MaxSeepage:

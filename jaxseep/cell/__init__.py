@@ -24,11 +24,12 @@ from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_p
                                   float_dtype)
 from jaxseep.cell._detect import (SeepageTest, gap_signed_distances, inside_polygon, nearest_gap,
                                   probe_distances, seepage_test)
-from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, PlateForce, concat_records,
-                                interval_scan, run_intervals)
-from jaxseep.cell._measure import check_dt, contact_load, measure, stability_dt
+from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, LoopState, Observer, PlateForce,
+                                concat_records, interval_scan, loop_start, run_intervals)
+from jaxseep.cell._measure import contact_load, measure
 from jaxseep.cell._proxies import (STATE_PARAMS, Capacities, GradResult, MeanGradResult,
-                                   ProxyConfig, ProxyResult, ProxySetup, apply_theta,
+                                   ProxyConfig, ProxyResult, ProxySetup, SeepageProxies,
+                                   apply_theta,
                                    ensemble_static, eps_proxy, eps_proxy_grad,
                                    eps_proxy_grad_mean, leak_proxy, margin_ratio,
                                    probe_max_seepage, proxy_setup, run_ensemble, run_proxies,
@@ -40,19 +41,19 @@ __all__ = [
     # the recipe
     "CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene", "float_dtype",
     # initialisation, measurement, files
-    "Cell", "initialise_cell", "measure", "contact_load", "stability_dt", "check_dt",
+    "Cell", "initialise_cell", "measure", "contact_load",
     "load_cell", "cache_dir", "data_dir", "cache_name", "save_cell", "load_cell_file",
     "save_checkpoint", "load_checkpoint",
     # detection
     "SeepageTest", "seepage_test", "inside_polygon", "nearest_gap", "gap_signed_distances",
     "probe_distances",
     # the one loop and the compression
-    "interval_scan", "run_intervals", "concat_records", "ExactSeepage", "PlateForce",
-    "FirstSeepage", "default_observers", "prepare", "Compression", "compress",
+    "Observer", "LoopState", "loop_start", "interval_scan", "run_intervals", "concat_records",
+    "ExactSeepage", "PlateForce", "FirstSeepage", "default_observers", "prepare", "Compression", "compress",
     "compress_ensemble", "CompressionStart", "compression_start", "compress_scan",
     "eps_star_summary",
     # proxies of eps* and gradients
-    "ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "GradResult", "MeanGradResult",
+    "ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "SeepageProxies", "GradResult", "MeanGradResult",
     "STATE_PARAMS", "proxy_setup", "run_proxies", "eps_proxy", "eps_proxy_grad",
     "eps_proxy_grad_mean", "run_ensemble", "ensemble_static", "apply_theta", "theta_values",
     "seepage_indicator", "margin_ratio", "leak_proxy", "probe_max_seepage",

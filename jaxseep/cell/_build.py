@@ -16,8 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.cell._config import CellConfig, cell_params, cell_scene, float_dtype
-from jaxseep.cell._measure import check_dt, measure
-from jaxseep.dem import CYTOPLASM, MEMBRANE, SimulationError, cast_floats, make_state, run
+from jaxseep.cell._measure import measure
+from jaxseep.dem import (CYTOPLASM, MEMBRANE, SimulationError, cast_floats, check_time_step,
+                         make_state, run)
 
 __all__ = ["Cell", "initialise_cell"]
 
@@ -190,7 +191,7 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
         config.rp - config.r_cytoplasm0)
     rate = dr_total / config.growth_time
     params = cell_params(config, growth_rate=rate)
-    check_dt(config, params, state.replace(radius=state.radius_target))
+    check_time_step(scene, params, state.replace(radius=state.radius_target))
     chunk = 500
     steps = 0
     nm = config.n_membrane

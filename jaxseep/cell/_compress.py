@@ -20,9 +20,8 @@ from jaxseep.cell._config import cell_params, cell_scene
 from jaxseep.cell._detect import seepage_test
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, PlateForce, concat_records,
                                 interval_scan, loop_start, run_intervals)
-from jaxseep.cell._measure import check_dt
 from jaxseep.cell._store import load_checkpoint, save_checkpoint
-from jaxseep.dem import build_neighbors, initialize, stack_trees
+from jaxseep.dem import build_neighbors, check_time_step, initialize, stack_trees
 
 __all__ = ["Compression", "compress", "compress_ensemble", "CompressionStart",
            "compression_start", "compress_scan", "eps_star_summary", "prepare",
@@ -96,7 +95,8 @@ def default_observers(n_membrane: int) -> tuple:
 def prepare(cell: Cell, kmp_ratio, law=None, dt=None):
     """The compression's ``(config, scene, params, state)`` for one cell: the cell's recipe at
     ``kmp/kmm = kmp_ratio`` (``law``, ``dt`` overriding the recipe's), adhesion on, the plate
-    resting on the cell's top; ``dt`` checked against the cell's stability limit."""
+    resting on the cell's top; ``dt`` checked against the engine's critical time step
+    (:func:`jaxseep.dem.critical_dt`, which counts the membrane's mobility as a mass)."""
     config = cell.config
     if law is not None and law != config.law:
         config = config.replace(law=law)
@@ -105,7 +105,7 @@ def prepare(cell: Cell, kmp_ratio, law=None, dt=None):
         params = params.replace(dt=float(dt))
     state = cell.state
     scene = cell_scene(config, state, growth=False)
-    check_dt(config, params, state)
+    check_time_step(scene, params, state)
     nm = config.n_membrane
     top = float(jnp.max(state.pos[1][:nm] + state.radius[:nm]))
     params = params.replace(plate_y0=top, plate_speed=0.0)

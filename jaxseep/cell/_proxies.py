@@ -80,7 +80,7 @@ smooths the indicator (not the dynamics; measured: T from 0.003 to 0.03 µm chan
 windowed d eps/d kmp by 2%, so the roughness is in the dynamics, not in the indicator); ``clip``
 bounds the reported elasticities. Float32: the proxy agrees with float64 to ~1e-3 in ε, but its
 windowed derivatives differ by 12% to 500% (the trajectory itself drifts): take gradients in
-float64. Cost (``benchmarks/proxies_grad.py --default``, default cell, 0.0762, 2026-12-12, 2-core
+float64. Cost (``benchmarks/experiments/proxies_grad.py --default``, default cell, 0.0762, 2026-12-12, 2-core
 Xeon): the plain proxy run 8.5 s (``dem.compress`` of the same cell: 7.5 s); a 3-parameter
 windowed forward gradient 2.2x the plain run; the full-run 3-parameter forward gradient 3.5x.
 """
@@ -108,7 +108,7 @@ __all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "proxy_setu
            "run_proxies", "eps_proxy", "eps_proxy_grad", "GradResult", "MeanGradResult",
            "eps_proxy_grad_mean", "seepage_indicator", "margin_ratio", "leak_proxy",
            "probe_max_seepage", "STATE_PARAMS", "apply_theta", "theta_values",
-           "ensemble_static", "run_ensemble"]
+           "ensemble_static", "run_ensemble", "SeepageProxies"]
 
 #: Parameters that live in the state, not in :class:`~jaxseep.dem.Params`.
 STATE_PARAMS = ("rm", "rp")
@@ -791,7 +791,7 @@ def eps_proxy_grad_mean(setups: Sequence[ProxySetup], wrt: Sequence[str] = ("kmp
 
     The ``ε*`` of one packing is a rough function of the parameters: its derivative is that of
     the particular contacts that open the first gap, and its sign may go against the trend of
-    ``ε*`` over the recipe (measured in ``benchmarks/proxies_grad.py``). The mean over packings
+    ``ε*`` over the recipe (measured in ``benchmarks/experiments/proxies_grad.py``). The mean over packings
     is the quantity a design targets; its derivative is the mean of the members' derivatives
     (each from :func:`eps_proxy_grad` with ``kw``), members whose proxy never crossed left
     out. The members run one after another: on CPU that is faster than one batched program

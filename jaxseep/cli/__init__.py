@@ -18,6 +18,7 @@ __all__ = ["main", "build_parser"]
 
 _SUBCOMMAND_MODULES = (
     "jaxseep.cli._analytic",
+    "jaxseep.cli._advise",
     "jaxseep.cli._figures",
     "jaxseep.cli._dem",
     "jaxseep.cli._cell",

@@ -177,7 +177,8 @@ def critical_dt(scene, params, state, nbrs=None, *, overlap_ref: float = 0.1):
     (5)) and the wall and plate (always counted); its largest eigenvalue is bounded by
     Gershgorin's theorem. Verlet: ``dt_c = 2/w (sqrt(1 + z^2) - z)`` with ``w^2`` the bound on
     ``M^-1 K`` and ``z`` the damping ratio from the same bound on ``M^-1 C``; overdamped:
-    ``dt_c = 2 / lambda_max(K / drag)``.
+    ``dt_c = 2 / lambda_max(K / drag)``. A particle's mobility (``State.mobile``, which scales its
+    acceleration) counts as a mass ``m / mobile``; fixed particles (``mobile = 0``) set no limit.
 
     The estimate is for the contacts of ``state``: a run whose packing changes much may need a
     safety factor (0.5 is customary); instabilities that arise later are caught by the step
@@ -197,8 +198,11 @@ def _critical_dt(scene, params, state, nbrs, overlap_ref):
     near = live & (overlap > -overlap_ref * (ri + rj))
     k = _kind_stiffness(params, kind)
     kt = jnp.where(near, _tangent(scene.law, k, reff, overlap, overlap_ref), 0.0)
-    m = masses(scene, params, state)
-    m = jnp.where(state.alive, m, jnp.max(m))
+    # State.mobile scales a particle's acceleration: it moves like a particle of mass m / mobile
+    # (a fixed one, mobile = 0, sets no limit)
+    mob = functools.reduce(jnp.maximum, state.mobile)
+    m = jnp.where(mob > 0, masses(scene, params, state) / jnp.where(mob > 0, mob, 1.0), jnp.inf)
+    m = jnp.where(state.alive, m, jnp.inf)
     n = state.n
     pair_sum = jnp.sum(kt, axis=0)  # K_ii from pairs = sum_j |K_ij|
     off = jnp.sum(kt / jnp.sqrt(m[None, :] * m[j]), axis=0)
@@ -221,16 +225,17 @@ def _critical_dt(scene, params, state, nbrs, overlap_ref):
     if scene.adhesion:
         ext_sum = ext_sum + params.adhesion_k
     if scene.integrator == "overdamped":
-        lam = jnp.max(jnp.where(state.alive, 2.0 * pair_sum + ext_sum, 0.0))
+        lam = jnp.max(jnp.where(state.alive, (2.0 * pair_sum + ext_sum) * mob, 0.0))
         return 2.0 * params.drag / lam
-    omega = jnp.sqrt(jnp.max(jnp.where(state.alive, (pair_sum + ext_sum) / m + off, 0.0)))
+    omega = jnp.sqrt(jnp.max(jnp.where(state.alive & (mob > 0), (pair_sum + ext_sum) / m + off,
+                                       0.0)))
     gamma = jnp.zeros((n,), dtype)
     if scene.drag:
         gamma = gamma + params.drag / m
     if scene.dashpot:
         gamma = gamma + params.dashpot * (n_contacts / m + jnp.sum(
             near / jnp.sqrt(m[None, :] * m[j]), axis=0))
-    zeta = jnp.max(jnp.where(state.alive, gamma, 0.0)) / (2.0 * omega)
+    zeta = jnp.max(jnp.where(state.alive & (mob > 0), gamma, 0.0)) / (2.0 * omega)
     return 2.0 / omega * (jnp.sqrt(1.0 + zeta * zeta) - zeta)
 
 

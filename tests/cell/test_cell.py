@@ -36,7 +36,7 @@ def leaves_equal(a, b):
 def test_default_cell_geometry(seed):
     config = CellConfig()
     assert (data_dir() / cache_name(config, seed)).exists(), \
-        "package data is stale: run python -m benchmarks.cell_data --write"
+        "package data is stale: run python -m benchmarks.experiments.cell_data --write"
     cell = load_cell(seed)
     assert cell.n_membrane == 155 and cell.n_cytoplasm == 900
     r = np.asarray(cell.state.radius)

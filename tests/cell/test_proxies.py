@@ -93,7 +93,7 @@ def test_event_proxy_brackets_the_exact_eps_star(setup, base, cell):
 def test_windowed_forward_gradient_matches_finite_differences(setup, fwd):
     # (its sign is a property of the trajectory, not of the cell: on this reduced cell it has
     # come out either way as the engine's round-off changed; the paper-range signs are measured
-    # in benchmarks/proxies_grad.py)
+    # in benchmarks/experiments/proxies_grad.py)
     cut = fwd.values["cut"]
     assert cut >= 0
     pt = {k: fwd.values[k] for k in ("kmp", "kmm", "rm")}

@@ -22,7 +22,7 @@ def test_figures_palette_png_is_small(tmp_path):
 
     assert main(["figures", "--out", str(tmp_path), "--only", "5", "--palette"]) == 0
     with Image.open(tmp_path / "fig5.png") as image:
-        assert image.mode == "P" and image.size == (920, 360)  # 9.2 x 3.6 in at 100 dpi
+        assert image.mode == "P" and image.size == (2760, 1080)  # 9.2 x 3.6 in at 300 dpi
 
 
 def test_figures_svg(tmp_path):
@@ -93,7 +93,7 @@ def test_advise_3d_pore(capsys):
 
 def test_cli_lists_agree_with_the_library():
     from jaxseep import plots
-    from jaxseep.plots import _cli
+    from jaxseep.cli import _figures as _cli
 
     assert tuple(sorted(plots.FIGURES)) == _cli._FIGURE_NUMBERS
     assert tuple(plots.FORMATS) == _cli._FORMATS

@@ -125,7 +125,7 @@ def run(quick: bool = False, default_cell: bool = False, parts=PARTS) -> dict:
     from benchmarks._common import results_dir, write_json
     from jaxseep import cell as P
     from jaxseep.cell import CellConfig, compress, load_cell
-    from jaxseep.dem._state import cast_floats
+    from jaxseep.dem import cast_floats
 
     import json
 

@@ -1,6 +1,6 @@
 """The default initialised cells shipped as package data (``jaxseep/data``), and their check.
 
-``python -m benchmarks.cell_data --write`` initialises the default cell (``CellConfig()``) of
+``python -m benchmarks.experiments.cell_data --write`` initialises the default cell (``CellConfig()``) of
 every seed in :data:`jaxseep.cell.DEFAULT_SEEDS` from scratch and writes it to ``jaxseep/data``.
 As a suite (``python -m benchmarks --only cell_data``) it regenerates them (``--quick``: seed 0)
 and checks that each is *bit for bit* the shipped file's state, and records the geometry of

@@ -3,7 +3,7 @@
 At each ratio (the issue's 0.0593 and 0.0762, and the near-threshold 0.0445) the default cells
 of a few seeds are compressed with the shipped defaults (dt = 0.01 s, plate 0.025 µm/s) and with
 ``dt / 2`` and ``speed / 2``; the change of ``ε*`` per seed and of the ensemble mean is recorded
-(the target: below 0.02 at 0.0593 and 0.0762). ``python -m benchmarks.cell_convergence
+(the target: below 0.02 at 0.0593 and 0.0762). ``python -m benchmarks.experiments.cell_convergence
 [--quick] [--ratios 0.0593,0.0762] [--seeds N]`` writes ``results/cell_convergence.json``.
 """
 

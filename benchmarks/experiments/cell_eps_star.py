@@ -10,7 +10,7 @@ seeds that seeped. Three groups of ratios:
   during the relaxation at that kmp, before the plate moves);
 - ``above``: ratios well above the range.
 
-``python -m benchmarks.cell_eps_star [--quick] [--group paper] [--seeds N]`` writes
+``python -m benchmarks.experiments.cell_eps_star [--quick] [--group paper] [--seeds N]`` writes
 ``results/cell_eps_star[_GROUP].json`` and ``.png``; ``--merge`` combines the group files into
 ``results/cell_eps_star.json`` and its figure. ``--quick``: the reduced cell, two ratios, one
 seed.
