@@ -9,6 +9,7 @@ docs/cell.md), a user of the engine :mod:`jaxseep.dem`.
 - the one compression loop, with observers and events as arguments: :func:`interval_scan`
   (pure), :func:`compress` (the experiment: relaxation, then the plate, until the first
   seepage), :func:`compress_scan`, :func:`compression_start`, :func:`compress_ensemble`;
+- the derivative of the seed-mean ``ε*`` with 95% intervals: :func:`ensemble_gradient`;
 - differentiable proxies of ``ε*`` and their gradients: :func:`proxy_setup`,
   :func:`run_proxies`, :func:`eps_proxy_grad`, :func:`eps_proxy_grad_mean`,
   :func:`run_ensemble`.
@@ -17,19 +18,20 @@ Units: µm, s, nN (stiffnesses in nN/µm^2 = 1e3 N/m^2).
 """
 
 from jaxseep.cell._build import Cell, initialise_cell
-from jaxseep.cell._compress import (Compression, CompressionStart, compress, compress_ensemble,
-                                    compress_scan, compression_start, default_observers,
-                                    eps_star_summary, prepare)
+from jaxseep.cell._compress import (STATE_PARAMS, Compression, CompressionStart, apply_theta,
+                                    compress, compress_ensemble, compress_scan,
+                                    compression_start, default_observers, eps_star_summary,
+                                    point_values, prepare)
 from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_params, cell_scene,
                                   float_dtype)
+from jaxseep.cell._ensemble import ESTIMATORS, EnsembleGradient, ensemble_gradient, mean_ci95
 from jaxseep.cell._detect import (SeepageTest, gap_signed_distances, inside_polygon, nearest_gap,
                                   probe_distances, seepage_test)
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, LoopState, Observer, PlateForce,
                                 concat_records, interval_scan, loop_start, run_intervals)
 from jaxseep.cell._measure import contact_load, measure
-from jaxseep.cell._proxies import (STATE_PARAMS, Capacities, GradResult, MeanGradResult,
+from jaxseep.cell._proxies import (Capacities, GradResult, MeanGradResult,
                                    ProxyConfig, ProxyResult, ProxySetup, SeepageProxies,
-                                   apply_theta,
                                    ensemble_static, eps_proxy, eps_proxy_grad,
                                    eps_proxy_grad_mean, leak_proxy, margin_ratio,
                                    probe_max_seepage, proxy_setup, run_ensemble, run_proxies,
@@ -51,7 +53,9 @@ __all__ = [
     "Observer", "LoopState", "loop_start", "interval_scan", "run_intervals", "concat_records",
     "ExactSeepage", "PlateForce", "FirstSeepage", "default_observers", "prepare", "Compression", "compress",
     "compress_ensemble", "CompressionStart", "compression_start", "compress_scan",
-    "eps_star_summary",
+    "eps_star_summary", "point_values",
+    # the seed-mean eps* and its derivative with intervals
+    "ensemble_gradient", "EnsembleGradient", "ESTIMATORS", "mean_ci95",
     # proxies of eps* and gradients
     "ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "SeepageProxies", "GradResult", "MeanGradResult",
     "STATE_PARAMS", "proxy_setup", "run_proxies", "eps_proxy", "eps_proxy_grad",

@@ -25,7 +25,7 @@ from jaxseep.dem import build_neighbors, check_time_step, initialize, stack_tree
 
 __all__ = ["Compression", "compress", "compress_ensemble", "CompressionStart",
            "compression_start", "compress_scan", "eps_star_summary", "prepare",
-           "default_observers"]
+           "default_observers", "apply_theta", "point_values", "STATE_PARAMS"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +72,7 @@ class Compression:
     n_membrane: int = 0
     n_cytoplasm: int = 0
     frames: tuple = ()
+    theta: Optional[dict] = None
 
     def as_dict(self) -> dict:
         """The JSON contract of ``jaxseep cell --json`` (units: µm, s, nN, nN/µm^2)."""
@@ -84,7 +85,8 @@ class Compression:
                 "steps": self.steps, "wall_time_s": self.wall_time_s, "seed": self.seed,
                 "max_plate_force": float(np.max(self.plate_force)) if len(self.plate_force)
                 else 0.0,
-                "eps_end": float(self.eps[-1]) if len(self.eps) else 0.0}
+                "eps_end": float(self.eps[-1]) if len(self.eps) else 0.0,
+                **({"theta": dict(self.theta)} if self.theta else {})}
 
 
 def default_observers(n_membrane: int) -> tuple:
@@ -92,10 +94,61 @@ def default_observers(n_membrane: int) -> tuple:
     return (ExactSeepage(n_membrane), PlateForce())
 
 
-def prepare(cell: Cell, kmp_ratio, law=None, dt=None):
+#: Parameters of a compression that live in the state, not in :class:`jaxseep.dem.Params`: the
+#: membrane and cytoplasm radii [µm] and the ring springs' rest length [µm].
+STATE_PARAMS = ("rm", "rp", "bond_rest")
+
+
+def apply_theta(params, state, n_membrane: int, theta):
+    """``params`` and ``state`` with the values of ``theta`` (a dict: :class:`jaxseep.dem.Params`
+    fields and :data:`STATE_PARAMS`); traced values pass through (differentiable)."""
+    theta = dict(theta or {})
+    changes = {k: v for k, v in theta.items() if k not in STATE_PARAMS}
+    unknown = set(changes) - {f.name for f in dataclasses.fields(params)}
+    if unknown:
+        raise ValueError(f"theta: unknown parameter(s) {sorted(unknown)}; use Params fields or "
+                         f"{STATE_PARAMS}")
+    params = params.replace(**changes)
+    if "rm" in theta or "rp" in theta:
+        r = state.radius
+        idx = jnp.arange(r.shape[0])
+        if "rm" in theta:
+            r = jnp.where(idx < n_membrane, theta["rm"], r)
+        if "rp" in theta:
+            r = jnp.where(idx >= n_membrane, theta["rp"], r)
+        state = state.replace(radius=r, radius_target=r)
+    if "bond_rest" in theta:
+        state = state.replace(bond_rest=jnp.full_like(state.bond_rest, theta["bond_rest"]))
+    return params, state
+
+
+def point_values(params, state, n_membrane: int, names) -> list:
+    """The values (floats) of the parameters ``names`` at ``params``, ``state``: Params fields,
+    or the means of the membrane radii (``rm``), cytoplasm radii (``rp``) and ring rest lengths
+    (``bond_rest``)."""
+    fields = {f.name for f in dataclasses.fields(params)}
+    out = []
+    for n in names:
+        if n == "rm":
+            out.append(float(np.mean(np.asarray(state.radius)[:n_membrane])))
+        elif n == "rp":
+            alive = np.asarray(state.alive)[n_membrane:]
+            out.append(float(np.mean(np.asarray(state.radius)[n_membrane:][alive])))
+        elif n == "bond_rest":
+            out.append(float(np.mean(np.asarray(state.bond_rest))))
+        elif n in fields:
+            out.append(float(np.asarray(getattr(params, n))))
+        else:
+            raise ValueError(f"wrt: unknown parameter {n!r}; use Params fields or "
+                             f"{STATE_PARAMS}")
+    return out
+
+
+def prepare(cell: Cell, kmp_ratio, law=None, dt=None, theta=None):
     """The compression's ``(config, scene, params, state)`` for one cell: the cell's recipe at
     ``kmp/kmm = kmp_ratio`` (``law``, ``dt`` overriding the recipe's), adhesion on, the plate
-    resting on the cell's top; ``dt`` checked against the engine's critical time step
+    resting on the cell's top, then the values of ``theta`` (:func:`apply_theta`; the same
+    packing at another parameter point); ``dt`` checked against the engine's critical time step
     (:func:`jaxseep.dem.critical_dt`, which counts the membrane's mobility as a mass)."""
     config = cell.config
     if law is not None and law != config.law:
@@ -104,21 +157,37 @@ def prepare(cell: Cell, kmp_ratio, law=None, dt=None):
     if dt is not None:
         params = params.replace(dt=float(dt))
     state = cell.state
+    nm = config.n_membrane
+    if theta:
+        params, state = apply_theta(params, state, nm, theta)
     scene = cell_scene(config, state, growth=False)
     check_time_step(scene, params, state)
-    nm = config.n_membrane
     top = float(jnp.max(state.pos[1][:nm] + state.radius[:nm]))
     params = params.replace(plate_y0=top, plate_speed=0.0)
     return config, scene, params, state
 
 
+#: The most engine steps one relaxation or compression runs (about a day of CPU time).
+MAX_STEPS = 10 ** 9
+
+
+def _limited(n_intervals, check_every, dt, what):
+    steps = int(np.max(n_intervals)) * int(check_every)
+    if steps > MAX_STEPS:
+        raise ValueError(f"dt: the {what} at dt = {float(dt):.3g} s would take {steps:.3g} steps "
+                         f"(more than {MAX_STEPS:.0e}, days of computing); raise dt")
+    return n_intervals
+
+
 def _n_relax(relax_time, dt, check_every):
-    return max(1, int(math.ceil(relax_time / float(dt) / check_every)))
+    n = max(1, int(math.ceil(relax_time / float(dt) / check_every)))
+    return _limited(n, check_every, dt, "relaxation")
 
 
 def _n_compress(eps_max, diameter, plate_speed, dt, check_every):
-    return np.ceil(eps_max * np.asarray(diameter) / (plate_speed * float(dt) * check_every)
-                   ).astype(np.int64)
+    n = np.ceil(eps_max * np.asarray(diameter) / (plate_speed * float(dt) * check_every)
+                ).astype(np.int64)
+    return _limited(n, check_every, dt, "compression")
 
 
 def _relax(scene, nm, params, state, relax_time, check_every, chunk_intervals, *,
@@ -156,7 +225,8 @@ def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str
              relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 80,
              progress: Optional[Callable[[str, int, int], None]] = None,
              checkpoint: Optional[str] = None, resume: bool = False,
-             max_chunks: Optional[int] = None, trajectory: bool = False) -> Compression:
+             max_chunks: Optional[int] = None, trajectory: bool = False,
+             theta: Optional[dict] = None) -> Compression:
     """Unconfined compression of ``cell`` at ``kmp / kmm = kmp_ratio`` (docs/theory.md §2).
 
     The cell first relaxes for ``relax_time`` [s] at this kmp with the plate resting on its top
@@ -173,6 +243,9 @@ def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str
     bit for bit, as an uninterrupted run. ``max_chunks``: stop the compression after this many
     chunks (status ``"incomplete"``; e.g. a run cut to a time budget, to be resumed from its
     checkpoint). ``trajectory``: keep the state after every chunk (``Compression.frames``).
+    ``theta``: other values of the traced parameters for the same packing (a dict of
+    :class:`jaxseep.dem.Params` fields and :data:`STATE_PARAMS`, e.g. ``{"k_cytoplasm": 0.3,
+    "bond_rest": 0.06}``; :func:`apply_theta`), applied before the relaxation.
 
     Raises ``ValueError`` naming the argument for invalid input (before any simulation) and
     :class:`jaxseep.dem.SimulationError` if the dynamics become unstable.
@@ -184,7 +257,13 @@ def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str
         raise ValueError(f"eps_max: must lie in (0, 1), got {eps_max!r}")
     if not (isinstance(check_every, (int, np.integer)) and check_every >= 1):
         raise ValueError(f"check_every: must be a positive integer, got {check_every!r}")
-    config, scene, params, state = prepare(cell, kmp_ratio, law, dt)
+    if not (isinstance(relax_time, (int, float)) and math.isfinite(relax_time)
+            and relax_time > 0):
+        raise ValueError(f"relax_time: must be positive and finite, got {relax_time!r}")
+    theta = {k: float(v) for k, v in (theta or {}).items()}
+    config, scene, params, state = prepare(cell, kmp_ratio, law, dt, theta)
+    _n_relax(relax_time, params.dt, check_every)
+    _n_compress(eps_max, cell.diameter, plate_speed, params.dt, check_every)
     nm = config.n_membrane
     D = float(cell.diameter)
     ratio = float(params.kmp) / float(params.kmm)
@@ -192,9 +271,11 @@ def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str
             "plate_speed": plate_speed, "dt": float(params.dt), "eps_max": eps_max,
             "relax_time": relax_time, "check_every": check_every,
             "chunk_intervals": chunk_intervals, "law": config.law}
+    if theta:
+        meta["theta"] = theta
     common = dict(kmp=float(params.kmp), kmm=float(params.kmm), kmp_ratio=ratio, diameter=D,
                   plate_speed=plate_speed, dt=float(params.dt), seed=cell.seed,
-                  n_membrane=nm, n_cytoplasm=cell.n_cytoplasm)
+                  n_membrane=nm, n_cytoplasm=cell.n_cytoplasm, theta=theta or None)
     frames = []
 
     def finish(status, st, pr, sc, nb, steps, eps_star=None, part=None, gap=None, t_seep=None,

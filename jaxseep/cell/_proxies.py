@@ -65,24 +65,19 @@ run time by a ``lax.cond``.
 
 Exploding gradients. Through the whole run the derivative is a per-trajectory derivative of a
 jammed, contact-rich packing: the tangents grow along the run (rearrangements, the snap-through
-at the seepage), and the full-run derivative is real but rough. Measured: on the reduced cell at
-kmp/kmm = 0.0762 (fast plate) the full forward derivative d eps/d kmp is about -144 per
-nN/µm^2, and central differences of the proxy change sign between parameter steps of 1e-4 and
-1e-6; on the default cell (~45k steps) it is about +4.5e4. Remedy shipped: ``window`` (chunked
-truncation): only the last ``window`` chunks (of ``chunk_intervals * check_every`` steps) before
-the event are differentiated — a plain run with the base values ``theta0`` up to compression
-chunk ``cut`` gives a constant carry, from which the run continues with ``theta``. The windowed
-proxy is itself a function of ``theta`` (finite differences check its derivative exactly), its
-derivative is the response of the crossing to the parameters given the state ``window`` chunks
-before it (biased towards the short-time response, bounded; d eps/d kmp > 0 as the ensemble
-trend), and it costs a plain run plus a short differentiated one. A larger ``temperature``
-smooths the indicator (not the dynamics; measured: T from 0.003 to 0.03 µm changes the
-windowed d eps/d kmp by 2%, so the roughness is in the dynamics, not in the indicator); ``clip``
-bounds the reported elasticities. Float32: the proxy agrees with float64 to ~1e-3 in ε, but its
-windowed derivatives differ by 12% to 500% (the trajectory itself drifts): take gradients in
-float64. Cost (``benchmarks/experiments/proxies_grad.py --default``, default cell, 0.0762, 2026-12-12, 2-core
-Xeon): the plain proxy run 8.5 s (``dem.compress`` of the same cell: 7.5 s); a 3-parameter
-windowed forward gradient 2.2x the plain run; the full-run 3-parameter forward gradient 3.5x.
+at the seepage), so the full-run derivative is real but rough, and central differences of the
+proxy can change sign between parameter steps (docs/cell.md says by how much on the shipped
+cells). The remedy is ``window`` (chunked truncation): only the last ``window`` chunks (of
+``chunk_intervals * check_every`` steps) before the event are differentiated — a plain run with
+the base values ``theta0`` up to compression chunk ``cut`` gives a constant carry, from which
+the run continues with ``theta``. The windowed proxy is itself a function of ``theta`` (finite
+differences check its derivative exactly); its derivative is the response of the crossing to
+the parameters given the state ``window`` chunks before it (biased towards the short-time
+response, bounded), and it costs a plain run plus a short differentiated one. A larger
+``temperature`` smooths the indicator, not the dynamics; ``clip`` bounds the reported
+elasticities. Take gradients in float64: in float32 the trajectory itself drifts and the
+windowed derivatives are not reliable. The cost of a gradient relative to a plain run is
+measured by ``benchmarks/experiments/proxies_grad.py`` (``benchmarks/results/proxies_grad.json``).
 """
 
 from __future__ import annotations
@@ -98,7 +93,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep import analytic
-from jaxseep.cell._compress import prepare
+from jaxseep.cell._compress import STATE_PARAMS, apply_theta, point_values, prepare
 from jaxseep.cell._detect import gap_signed_distances, inside_polygon, probe_distances
 from jaxseep.cell._loop import FirstSeepage, Observer, interval_scan, loop_start
 from jaxseep.dem import (FLAG_OVERFLOW, build_neighbors, grow_neighbors, initialize,
@@ -110,8 +105,6 @@ __all__ = ["ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "proxy_setu
            "probe_max_seepage", "STATE_PARAMS", "apply_theta", "theta_values",
            "ensemble_static", "run_ensemble", "SeepageProxies"]
 
-#: Parameters that live in the state, not in :class:`~jaxseep.dem.Params`.
-STATE_PARAMS = ("rm", "rp")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -318,26 +311,6 @@ class ProxyResult:
     max_cell: jax.Array
     max_half: jax.Array
     trace: dict
-
-
-def apply_theta(setup_params, setup_state, n_membrane, theta):
-    """The params and state with the values of ``theta`` (dict: Params fields, ``rm``, ``rp``)."""
-    params, state = setup_params, setup_state
-    changes = {k: v for k, v in theta.items() if k not in STATE_PARAMS}
-    unknown = set(changes) - {f.name for f in dataclasses.fields(params)}
-    if unknown:
-        raise ValueError(f"theta: unknown parameter(s) {sorted(unknown)}; use Params fields or "
-                         f"{STATE_PARAMS}")
-    params = params.replace(**changes)
-    if "rm" in theta or "rp" in theta:
-        r = state.radius
-        idx = jnp.arange(r.shape[0])
-        if "rm" in theta:
-            r = jnp.where(idx < n_membrane, theta["rm"], r)
-        if "rp" in theta:
-            r = jnp.where(idx >= n_membrane, theta["rp"], r)
-        state = state.replace(radius=r, radius_target=r)
-    return params, state
 
 
 def _observe(static, params, state, fmax, gap=None):
@@ -594,18 +567,9 @@ def _check(setup, res):
 
 def theta_values(setup: ProxySetup, names):
     """The setup's values of the parameters ``names`` (Params fields; ``rm``, ``rp``: the mean
-    membrane and cytoplasm radii) [µm, nN, s units], as floats."""
-    vals = []
-    for n in names:
-        if n == "rm":
-            vals.append(float(np.mean(np.asarray(setup.state.radius)[:setup.n_membrane])))
-        elif n == "rp":
-            vals.append(float(np.mean(np.asarray(setup.state.radius)[setup.n_membrane:])))
-        elif n in {f.name for f in dataclasses.fields(setup.params)}:
-            vals.append(float(np.asarray(getattr(setup.params, n))))
-        else:
-            raise ValueError(f"wrt: unknown parameter {n!r}; use Params fields or {STATE_PARAMS}")
-    return vals
+    membrane and cytoplasm radii; ``bond_rest``: the ring springs' mean rest length) [µm, nN, s
+    units], as floats."""
+    return point_values(setup.params, setup.state, setup.n_membrane, names)
 
 
 def _values(setup, theta, names):
@@ -791,7 +755,7 @@ def eps_proxy_grad_mean(setups: Sequence[ProxySetup], wrt: Sequence[str] = ("kmp
 
     The ``ε*`` of one packing is a rough function of the parameters: its derivative is that of
     the particular contacts that open the first gap, and its sign may go against the trend of
-    ``ε*`` over the recipe (measured in ``benchmarks/experiments/proxies_grad.py``). The mean over packings
+    ``ε*`` over the recipe (``benchmarks/experiments/proxies_grad.py``). The mean over packings
     is the quantity a design targets; its derivative is the mean of the members' derivatives
     (each from :func:`eps_proxy_grad` with ``kw``), members whose proxy never crossed left
     out. The members run one after another: on CPU that is faster than one batched program

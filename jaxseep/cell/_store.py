@@ -105,17 +105,23 @@ def load_cell_file(path, *, config=None, seed: Optional[int] = None, dtype=None)
     if seed is not None:
         expect["seed"] = int(seed)
     meta, arrays = load_npz(path, "cell", expect)
-    cfg = CellConfig(**meta["config_fields"])
-    if cfg.digest() != meta["config"]:
-        raise CheckpointError(f"{path}: the stored recipe does not match its digest")
-    like, _ = _initial_state_like(cfg)
-    state = cast_floats(unflatten_tree("state", arrays, like, path, strict_dtype=False), dt)
-    stages = {}
-    for k, name in enumerate(meta["stages"]):
-        xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
-        stages[name] = (xyr[0], xyr[1], xyr[2], arrays[f"stage{k}_alive"])
-    return Cell(config=cfg, seed=int(meta["seed"]), state=state, stages=stages,
-                steps=int(meta.get("steps", 0)), wall_time_s=0.0, **meta["summary"])
+    try:
+        cfg = CellConfig(**meta["config_fields"])
+        if cfg.digest() != meta["config"]:
+            raise CheckpointError(f"{path}: the stored recipe does not match its digest")
+        like, _ = _initial_state_like(cfg)
+        state = cast_floats(unflatten_tree("state", arrays, like, path, strict_dtype=False), dt)
+        stages = {}
+        for k, name in enumerate(meta["stages"]):
+            xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
+            stages[name] = (xyr[0], xyr[1], xyr[2], arrays[f"stage{k}_alive"])
+        return Cell(config=cfg, seed=int(meta["seed"]), state=state, stages=stages,
+                    steps=int(meta.get("steps", 0)), wall_time_s=0.0, **meta["summary"])
+    except CheckpointError:
+        raise
+    except Exception as err:  # a header of the right digest but not a cell's layout
+        raise CheckpointError(f"{path}: not a valid cell file ({type(err).__name__}: {err})"
+                              ) from None
 
 
 def _initial_state_like(cfg):

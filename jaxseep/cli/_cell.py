@@ -10,10 +10,16 @@ Units everywhere (text and ``--json``): µm, s, nN; stiffnesses ``kmp``, ``kmm``
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
-from jaxseep.cli._common import Progress, enable_compile_cache, positive_float, print_json
+from jaxseep.cli._common import (Progress, check_input_file, check_output_file,
+                                 check_output_folder, enable_compile_cache, positive_float,
+                                 print_json)
+
+#: The most seeds one ``jaxseep cell --seeds N`` runs.
+MAX_SEEDS = 4096
 
 
 def _config(args):
@@ -37,6 +43,50 @@ def _seeds(args):
     return [args.seed]
 
 
+def _theta(args) -> dict:
+    """``--set NAME=VALUE`` options as a dict, checked before any work."""
+    from jaxseep.cell import STATE_PARAMS
+    from jaxseep.dem import Params
+
+    names = {f for f in Params.__dataclass_fields__} | set(STATE_PARAMS)
+    theta = {}
+    for item in getattr(args, "set", []) or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in names:
+            raise ValueError(f"--set: expected NAME=VALUE with NAME one of {sorted(names)}, "
+                             f"got {item!r}")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--set: {name} must be a number, got {value!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"--set: {name} must be positive and finite, got {value}")
+        theta[name] = v
+    return theta
+
+
+def _ensemble_wrt(args) -> tuple:
+    """``--ensemble-grad`` names, checked before any work."""
+    from jaxseep.cell import STATE_PARAMS
+    from jaxseep.dem import Params
+
+    if not getattr(args, "ensemble_grad", None):
+        return ()
+    names = {f for f in Params.__dataclass_fields__} | set(STATE_PARAMS)
+    wrt = tuple(n.strip() for n in args.ensemble_grad.split(",") if n.strip())
+    bad = [n for n in wrt if n not in names]
+    if bad or not wrt:
+        raise ValueError(f"--ensemble-grad: unknown parameter(s) {bad or wrt}; use "
+                         f"{sorted(names)}")
+    if args.seeds is None or args.seeds < 2:
+        raise ValueError("--ensemble-grad needs --seeds N with N >= 2 (the interval is over "
+                         "seeds)")
+    if not 0 < args.grad_step < 0.5:
+        raise ValueError(f"--grad-step must lie in (0, 0.5), got {args.grad_step}")
+    return wrt
+
+
 def _compress(args) -> int:
     import numpy as np
 
@@ -46,6 +96,19 @@ def _compress(args) -> int:
         raise ValueError(f"--eps-max must lie in (0, 1), got {args.eps_max}")
     if args.resume and not args.checkpoint:
         raise ValueError("--resume needs --checkpoint FILE")
+    window = getattr(args, "grad_window", None)
+    if window is not None and window < 0:
+        raise ValueError(f"--grad-window must be non-negative, got {window}")
+    if args.seeds is not None and args.seeds > MAX_SEEDS:
+        raise ValueError(f"--seeds: at most {MAX_SEEDS} seeds in one run (each seed that is not "
+                         f"shipped or cached takes minutes to initialise), got {args.seeds}")
+    theta = _theta(args)
+    wrt = _ensemble_wrt(args)
+    check_output_folder(args.out, "--out")
+    if args.checkpoint:
+        check_output_file(args.checkpoint, "--checkpoint")
+        if args.resume:
+            check_input_file(args.checkpoint, "--checkpoint", "a checkpoint to resume from")
     t0 = time.perf_counter()
     enable_compile_cache()
     config = _config(args)
@@ -65,11 +128,21 @@ def _compress(args) -> int:
                                                                         d, t))
             cells.append(cell)
             res = compress(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
-                           dt=args.dt,
-                           eps_max=args.eps_max, checkpoint=args.checkpoint,
+                           dt=args.dt, eps_max=args.eps_max, checkpoint=args.checkpoint,
                            resume=args.resume, trajectory=bool(args.xyz and args.out),
+                           theta=theta,
                            progress=lambda st, d, t, label=label: bar(label + st, d, t))
             results.append(res)
+        if wrt:
+            from jaxseep.cell import ensemble_gradient
+
+            if theta:
+                raise ValueError("--ensemble-grad: not with --set (the point is the recipe's)")
+            eg = ensemble_gradient(cells, args.kmp_ratio, wrt, estimator=args.estimator,
+                                   rel_step=args.grad_step, check_plateau=args.plateau,
+                                   base=results, progress=bar, law=args.law,
+                                   plate_speed=args.plate_speed, dt=args.dt,
+                                   eps_max=args.eps_max)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -90,8 +163,11 @@ def _compress(args) -> int:
                "stiffness_units": "nN/um^2", "seeds": seeds,
                "runs": [r.as_dict() for r in results]}
     out["law"] = args.law or config.law
+    if theta:
+        out["theta"] = theta
+    if wrt:
+        out.update(eg.as_dict())
     if getattr(args, "grad", False):  # the event-time proxy and its derivatives
-
         out.update(_grad(cells[0], args))
     files = {}
     if args.out:
@@ -117,8 +193,13 @@ def _compress(args) -> int:
     for k, v in files.items():
         print(f"wrote {k}: {v}")
     if "eps_proxy" in out:
-
         print(_grad_text(out))
+    if wrt:
+        for name in wrt:
+            m, (lo, hi) = eg.d_eps_star_mean[name], eg.ci95[name]
+            print(f"dε*/d{name} (mean over {eg.n_used[name]} seeds, {args.estimator}) = {m:.4g}"
+                  f", 95% interval [{lo:.4g}, {hi:.4g}] per unit of {name}")
+        print(f"ensemble gradient: {eg.plain_runs} compressions")
     print(f"wall time {wall:.1f} s")
     return 0
 
@@ -179,6 +260,7 @@ def _init(args) -> int:
 
     if args.seed < 0:
         raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    check_output_file(args.out, "--out")
     enable_compile_cache()
     config = _config(args)
     bar = Progress(enabled=not args.quiet)
@@ -261,6 +343,24 @@ def register(subparsers) -> None:
     p.add_argument("--grad-window", type=int, default=2,
                    help="with --grad: differentiate the last N chunks (of 250 steps) before "
                    "the event (chunked truncation; 0: the whole run) (default 2)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="another value of a traced parameter for the same packings (repeat "
+                   "for several): an engine parameter (k_cytoplasm, k_membrane, drag, kmm, ... "
+                   "in nN, µm, s units) or rm, rp, bond_rest [µm]; echoed in the JSON as theta")
+    p.add_argument("--ensemble-grad", default=None, metavar="NAME[,NAME...]",
+                   help="with --seeds N >= 2: the derivative of the seed-mean ε* with respect "
+                   "to these parameters (per unit), with a 95%% interval over the seeds, from "
+                   "the exact ε* of the same packings at shifted values")
+    p.add_argument("--estimator", default="fd", choices=("fd", "spsa"),
+                   help="with --ensemble-grad: shared-seed central differences (fd, 2 runs "
+                   "per parameter and seed) or simultaneous perturbation with antithetic pairs "
+                   "(spsa, 2 runs per direction and seed) (default fd)")
+    p.add_argument("--grad-step", type=positive_float("grad-step"), default=0.05,
+                   help="with --ensemble-grad: the step as a fraction of each value "
+                   "(default 0.05)")
+    p.add_argument("--plateau", action="store_true",
+                   help="with --ensemble-grad --estimator fd: repeat at half the step and say "
+                   "whether the estimate has a plateau")
     _common(p)
     p.set_defaults(func=_compress)
     sub = p.add_subparsers(dest="cell_action", metavar="[init]",

@@ -6,11 +6,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
+from pathlib import Path
 
 __all__ = ["Parser", "positive_float", "print_json", "Progress", "enable_compile_cache",
-           "pore_count"]
+           "pore_count", "check_output_folder", "check_output_file", "check_input_file"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -102,3 +104,50 @@ def pore_count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {n}")
     return n
 
+
+
+def _writable_ancestor(path: Path, option: str) -> None:
+    parent = path.parent if str(path.parent) else Path(".")
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"{option}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: cannot write in {probe}")
+
+
+def check_output_folder(path, option: str) -> None:
+    """Refuse, before any work, an output folder that is a file or cannot be created or
+    written (``ValueError`` naming ``option``)."""
+    if path is None:
+        return
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{option}: {path} exists and is not a folder")
+    if path.exists():
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ValueError(f"{option}: cannot write in {path}")
+        return
+    _writable_ancestor(path / "x", option)
+
+
+def check_output_file(path, option: str) -> None:
+    """Refuse, before any work, an output file that is a folder or whose folder cannot be
+    written (``ValueError`` naming ``option``)."""
+    if path is None:
+        return
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{option}: {path} is a folder, not a file")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{option}: cannot overwrite {path}")
+    _writable_ancestor(path, option)
+
+
+def check_input_file(path, option: str, what: str) -> None:
+    """Refuse a missing input file (``ValueError`` naming ``option`` and saying ``what`` it
+    should hold)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{option}: {path} does not exist (expected {what})")

@@ -26,6 +26,25 @@ _DEM_ONLY = ("kmp_ratio", "seeds", "seed", "small", "plate_speed", "eps_max", "d
              "init_missing", "quiet")
 
 
+#: Limits of one sweep: points per axis, points in the grid (about 100 bytes each while
+#: solving), DEM seeds (each one not shipped or cached takes minutes to initialise).
+MAX_AXIS = 10 ** 7
+MAX_GRID = 2 * 10 ** 7
+MAX_SEEDS = 4096
+
+
+def _count(num: float, text: str) -> int:
+    """The NUM of a START:STOP:NUM range: an integer >= 2 and at most :data:`MAX_AXIS`."""
+    if not (math.isfinite(num) and num == int(num) and num >= 2):
+        raise argparse.ArgumentTypeError(
+            f"a range is START:STOP:NUM with an integer NUM >= 2, got {text!r}")
+    if num > MAX_AXIS:
+        raise argparse.ArgumentTypeError(
+            f"NUM = {num:.3g} points exceeds the limit of {MAX_AXIS:.0e} per axis (about "
+            f"{num * 100 / 2 ** 30:.3g} GiB), got {text!r}")
+    return int(num)
+
+
 def _flag(dest: str) -> str:
     return "--" + dest.replace("_", "-")
 
@@ -41,11 +60,12 @@ def _value_or_range(name: str):
             raise argparse.ArgumentTypeError(f"must be a number or START:STOP:NUM, got {text!r}") from None
         if len(parts) == 1:
             values = np.asarray(numbers[0])
-        elif len(parts) == 3 and numbers[2] == int(numbers[2]) and numbers[2] >= 2:
+        elif len(parts) == 3:
             start, stop, num = numbers
+            num = _count(num, text)
             if not (start > 0 and stop > 0 and math.isfinite(start) and math.isfinite(stop)):
                 raise argparse.ArgumentTypeError(f"range ends must be positive and finite, got {text!r}")
-            values = np.geomspace(start, stop, int(num))
+            values = np.geomspace(start, stop, num)
         else:
             raise argparse.ArgumentTypeError(f"must be a number or START:STOP:NUM with NUM >= 2, got {text!r}")
         if not np.all(np.isfinite(values) & (values > 0)):
@@ -62,10 +82,10 @@ def _ratio_list(text: str) -> np.ndarray:
     try:
         if ":" in text:
             parts = [float(p) for p in text.split(":")]
-            if len(parts) != 3 or parts[2] != int(parts[2]) or parts[2] < 2:
+            if len(parts) != 3:
                 raise argparse.ArgumentTypeError(
                     f"a range is START:STOP:NUM (linear, NUM >= 2 values), got {text!r}")
-            values = np.linspace(parts[0], parts[1], int(parts[2]))
+            values = np.linspace(parts[0], parts[1], _count(parts[2], text))
         else:
             values = np.asarray([float(p) for p in text.split(",")], float)
     except ValueError:
@@ -90,6 +110,10 @@ def _seed_list(text: str) -> list:
             n = int(text)
             if n < 1:
                 raise argparse.ArgumentTypeError(f"N must be at least 1, got {n}")
+            if n > MAX_SEEDS:
+                raise argparse.ArgumentTypeError(
+                    f"at most {MAX_SEEDS} seeds in one sweep (each seed that is not shipped or "
+                    f"cached takes minutes to initialise), got {n}")
             return list(range(n))
         seeds = []
         for item in text.split(","):
@@ -99,12 +123,19 @@ def _seed_list(text: str) -> list:
             lo, hi = int(a), int(b) if sep else int(a)
             if hi < lo:
                 raise argparse.ArgumentTypeError(f"range {item.strip()!r} runs backwards")
+            if hi - lo >= MAX_SEEDS:
+                raise argparse.ArgumentTypeError(
+                    f"at most {MAX_SEEDS} seeds in one sweep, got the range {item.strip()!r}")
             seeds.extend(range(lo, hi + 1))
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"must be N, A-B or a list like 0,2,5-7 of non-negative integers, got {text!r}") from None
     if len(set(seeds)) != len(seeds):
         raise argparse.ArgumentTypeError(f"repeated seed in {text!r}")
+    if len(seeds) > MAX_SEEDS:
+        raise argparse.ArgumentTypeError(
+            f"at most {MAX_SEEDS} seeds in one sweep (each seed that is not shipped or cached "
+            f"takes minutes to initialise), got {len(seeds)}")
     return seeds
 
 
@@ -163,6 +194,11 @@ def _sweep_analytic(args) -> int:
                              "for the DEM sweep")
     grid = {k: getattr(args, k) for k in ("kmp", "kmm", "rm", "rp")}
     n_axes = sum(np.ndim(v) == 1 for v in grid.values())
+    points = int(np.prod([np.size(v) for v in grid.values()], dtype=float))
+    if points > MAX_GRID:
+        raise ValueError(f"the grid has {points:.3g} points, more than the limit of "
+                         f"{MAX_GRID:.0e} (about {points * 100 / 2 ** 30:.3g} GiB); use fewer "
+                         "points per axis")
     if n_axes == 0:
         raise ValueError("give at least one parameter as a range START:STOP:NUM (e.g. --kmp 1e3:1e7:50)")
     if args.out and n_axes > 2:

@@ -21,9 +21,8 @@ def materialize(x, true):
     removed before fusion on CPU). ``true`` is a traced boolean that holds at run time (a
     constant one would be folded away with the boundary); the other branch is never taken.
     Under ``vmap`` with a batched ``true`` the ``cond`` becomes a select: the result is still
-    exact. Measured on the ``dem_speed`` system (``benchmarks/dem_kernels.py``): a neighbour
-    build 444 -> 266 µs (the slot search of the compaction ran inside every gather that read
-    the table); the forces 33.8 -> 30.1 µs with the pair coefficient of the contacts computed
-    once for both axes.
+    exact. Used where XLA:CPU would otherwise recompute a value in every consumer (the slot
+    search of the neighbour compaction inside every gather that reads the table; the contacts'
+    pair coefficient once per axis); ``benchmarks/dem_kernels.py`` measures the effect.
     """
     return jax.lax.cond(true, lambda v: v, lambda v: jax.tree.map(jnp.zeros_like, v), x)

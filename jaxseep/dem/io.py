@@ -1,22 +1,16 @@
-"""Saving and loading states: npz checkpoints (verified on load) and extended XYZ frames.
+"""Files: one verified container for every file the library writes, and extended XYZ frames.
 
-A checkpoint is an ``.npz`` file holding every :class:`~jaxseep.dem.State` field (per-axis
-fields as ``pos_0``, ``pos_1``, ...), a format tag, the dimension and particle count, optional
-user metadata (JSON) and a SHA-256 digest of all arrays. :func:`load_state` refuses a file that
-is not a jaxseep checkpoint, is truncated or corrupt (digest mismatch), or does not match the
-expected particle count, dimension or metadata, with a ``ValueError`` saying which.
-
-Files of experiments (the cells and compression checkpoints of :mod:`jaxseep.cell`) use a
-general verified container, :func:`save_npz` / :func:`load_npz`: an ``.npz`` whose ``__header__`` entry
-is a JSON document with the file ``kind`` (``"cell"`` or ``"checkpoint"``), the format version,
-the metadata that must match for the file to be used (for a cell: the recipe's digest and the
-seed; for a checkpoint: the run's settings), the arrays' shapes and dtypes and the SHA-256 of
-their bytes. Loading raises :class:`CheckpointError` (a ``ValueError``) naming what is wrong:
-unreadable or truncated archive, missing header, wrong kind or version, corrupted data (hash),
-or a mismatch between the file and the run that wants it (which keys, with both values). Arrays
-are stored exactly, so a compression resumed from its checkpoint continues bit for bit.
-:func:`write_xyz_frames` writes several frames with a per-particle value (e.g. the contact load)
-and :func:`read_xyz` reads extended XYZ back.
+:func:`save_npz` / :func:`load_npz` write and read an ``.npz`` whose ``__header__`` entry is a
+JSON document: the file's ``kind`` (``"state"``, ``"cell"``, ``"checkpoint"``, ...), the
+format version, the metadata that must match for the file to be used, the arrays' names, dtypes
+and shapes, and one SHA-256 over that header and the array bytes. Files are written atomically
+(a temporary file renamed into place). Loading raises :class:`CheckpointError` (a
+``ValueError``) naming the file and what is wrong: unreadable or truncated archive, not a
+library file, wrong kind or version, an edited header or array, or a mismatch with the run that
+wants it (which keys, with both values). Arrays are stored exactly, so a run resumed from its
+checkpoint continues bit for bit. :func:`save_state` / :func:`load_state` store an engine
+:class:`~jaxseep.dem.State` in it; :func:`write_xyz_frames` writes extended XYZ frames and
+:func:`read_xyz` reads them back.
 """
 
 from __future__ import annotations
@@ -40,7 +34,6 @@ from jaxseep.dem._state import MEMBRANE, State
 __all__ = ["save_state", "load_state", "write_xyz", "CheckpointError", "save_npz", "load_npz",
            "flatten_tree", "unflatten_tree", "write_xyz_frames", "read_xyz", "FORMAT_VERSION"]
 
-_FORMAT = "jaxseep.dem.state/1"
 _PER_AXIS = ("pos", "vel", "force", "mobile", "load_dir")
 
 
@@ -68,57 +61,46 @@ def _digest(arrays: dict) -> str:
 
 
 def save_state(path, state: State, *, meta: Optional[dict] = None) -> str:
-    """Write ``state`` to ``path`` (``.npz``) atomically; ``meta`` is any JSON-able dict
-    (e.g. the scene and parameters that produced it). Returns the path written."""
-    arrays = _arrays(state)
-    header = {"format": _FORMAT, "dim": state.dim, "n": state.n, "meta": meta or {},
-              "sha256": _digest(arrays)}
+    """Write ``state`` to ``path`` (``.npz`` appended if missing) in the verified container of
+    :func:`save_npz` (atomic; one SHA-256 over the header and the arrays); ``meta`` is any
+    JSON-able dict (e.g. the scene and parameters that produced it). Returns the path."""
     path = os.fspath(path)
     if not path.endswith(".npz"):
         path += ".npz"
-    tmp = path + ".tmp.npz"
-    np.savez(tmp, __header__=np.asarray(json.dumps(header)), **arrays)
-    os.replace(tmp, path)
+    save_npz(path, "state", {"dim": state.dim, "n": state.n, "user": meta or {}},
+             _arrays(state))
     return path
 
 
 def load_state(path, *, n: Optional[int] = None, dim: Optional[int] = None,
                meta: Optional[dict] = None) -> State:
-    """Read a checkpoint written by :func:`save_state`, verifying its integrity and, where
-    given, that it has ``n`` particles, ``dim`` axes and the ``meta`` entries given."""
+    """Read a state written by :func:`save_state`, verifying it whole and, where given, that it
+    has ``n`` particles, ``dim`` axes and the ``meta`` entries given. Raises
+    :class:`CheckpointError` (a ``ValueError``) naming the file and what is wrong."""
     path = os.fspath(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            contents = {k: data[k] for k in data.files}
+        header, contents = load_npz(path, "state")
     except FileNotFoundError:
-        raise ValueError(f"checkpoint: no such file {path!r}") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise ValueError(f"checkpoint: {path!r} is not a readable npz file ({err})") from None
-    if "__header__" not in contents:
-        raise ValueError(f"checkpoint: {path!r} is not a jaxseep state checkpoint")
-    header = json.loads(str(contents.pop("__header__")))
-    if header.get("format") != _FORMAT:
-        raise ValueError(f"checkpoint: {path!r} has format {header.get('format')!r}, "
-                         f"expected {_FORMAT!r}")
-    if _digest(contents) != header.get("sha256"):
-        raise ValueError(f"checkpoint: {path!r} is corrupt (its arrays do not match the "
-                         "digest written with them)")
+        raise CheckpointError(f"{path}: no such file") from None
     if n is not None and header["n"] != n:
-        raise ValueError(f"checkpoint: {path!r} holds {header['n']} particles, expected {n}")
+        raise CheckpointError(f"{path}: holds {header['n']} particles, expected {n}")
     if dim is not None and header["dim"] != dim:
-        raise ValueError(f"checkpoint: {path!r} is {header['dim']}D, expected {dim}D")
+        raise CheckpointError(f"{path}: is {header['dim']}D, expected {dim}D")
     for key, value in (meta or {}).items():
-        if header["meta"].get(key) != value:
-            raise ValueError(f"checkpoint: {path!r} has {key} = {header['meta'].get(key)!r}, "
-                             f"expected {value!r}")
+        if header["user"].get(key) != value:
+            raise CheckpointError(f"{path}: has {key} = {header['user'].get(key)!r}, "
+                                  f"expected {value!r}")
     d = header["dim"]
-    fields = {}
-    for field in dataclasses.fields(State):
-        if field.name in _PER_AXIS:
-            fields[field.name] = tuple(jnp.asarray(contents[f"{field.name}_{a}"])
-                                       for a in range(d))
-        else:
-            fields[field.name] = jnp.asarray(contents[field.name])
+    try:
+        fields = {}
+        for field in dataclasses.fields(State):
+            if field.name in _PER_AXIS:
+                fields[field.name] = tuple(jnp.asarray(contents[f"{field.name}_{a}"])
+                                           for a in range(d))
+            else:
+                fields[field.name] = jnp.asarray(contents[field.name])
+    except KeyError as err:
+        raise CheckpointError(f"{path}: not a state file (no array {err})") from None
     return State(**fields)
 
 
@@ -145,24 +127,31 @@ def write_xyz(path, state: State, *, append: bool = True, comment: str = "") -> 
 
 # --- the verified npz container ------------------------------------------------------------
 
-FORMAT_VERSION = 1
+#: Version 2: the SHA-256 covers the header (kind, metadata, the arrays' names, dtypes and
+#: shapes) as well as the array bytes, so an edited header is caught like a flipped byte.
+FORMAT_VERSION = 2
 
 
 class CheckpointError(ValueError):
     """A checkpoint or cell file that cannot be used (corrupt, truncated or mismatched)."""
 
 
-_digest_npz = _digest  # one content hash for states, cells and checkpoints
+def _file_digest(kind: str, meta, listing: dict, arrays: dict) -> str:
+    head = json.dumps({"kind": kind, "format": FORMAT_VERSION, "meta": meta,
+                       "arrays": listing}, sort_keys=True).encode()
+    return hashlib.sha256(head + _digest(arrays).encode()).hexdigest()
 
 
 def save_npz(path, kind: str, meta: dict, arrays: dict) -> Path:
     """Write ``arrays`` (name -> numpy array) and a verified header to ``path`` (atomically:
-    a temporary file renamed into place, so an interrupted write never leaves a half file)."""
+    a temporary file renamed into place, so an interrupted write never leaves a half file).
+    One SHA-256 covers the header and the arrays (:data:`FORMAT_VERSION`)."""
     path = Path(path)
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    header = {"kind": kind, "format": FORMAT_VERSION, "meta": meta,
-              "arrays": {k: [str(v.dtype), list(v.shape)] for k, v in arrays.items()},
-              "sha256": _digest_npz(arrays)}
+    meta = _norm(meta)
+    listing = {k: [str(v.dtype), list(v.shape)] for k, v in arrays.items()}
+    header = {"kind": kind, "format": FORMAT_VERSION, "meta": meta, "arrays": listing,
+              "sha256": _file_digest(kind, meta, listing, arrays)}
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode(), np.uint8)
     # a temporary name of this writer's own: processes that write the same file at once (a
     # cache filled by parallel jobs) each rename a whole file into place, never a mixed one
@@ -178,38 +167,45 @@ def save_npz(path, kind: str, meta: dict, arrays: dict) -> Path:
 
 
 def load_npz(path, kind: str, expect: Optional[dict] = None):
-    """Read a file written by :func:`save_npz`, checking it; returns ``(meta, arrays)``.
+    """Read a file written by :func:`save_npz`, checking it whole; returns ``(meta, arrays)``.
 
     ``expect``: metadata keys that must equal the file's (a mismatch names the keys and both
-    values). Raises :class:`CheckpointError` for any problem, ``FileNotFoundError`` if absent.
+    values). Any problem — unreadable, truncated or corrupt archive, a header that is not the
+    library's, an edited header or array, the wrong kind or version — raises
+    :class:`CheckpointError` naming the file; ``FileNotFoundError`` if it is absent.
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     try:
         with np.load(path, allow_pickle=False) as z:
+            if not hasattr(z, "files"):
+                raise CheckpointError(f"{path}: not a jaxseep {kind} file (not an npz archive)")
             if "__header__" not in z.files:
                 raise CheckpointError(f"{path}: not a jaxseep {kind} file (no header)")
             header = json.loads(bytes(z["__header__"]).decode())
             arrays = {k: z[k] for k in z.files if k != "__header__"}
+        if not isinstance(header, dict):
+            raise CheckpointError(f"{path}: not a jaxseep {kind} file (the header is not an "
+                                  "object)")
     except CheckpointError:
         raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError,
-            json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise CheckpointError(f"{path}: corrupt or truncated {kind} file ({err})") from None
+    except Exception as err:  # zip, zlib, npy and JSON failures of every kind
+        raise CheckpointError(f"{path}: corrupt or truncated {kind} file "
+                              f"({type(err).__name__}: {err})") from None
     if header.get("kind") != kind:
         raise CheckpointError(f"{path}: is a {header.get('kind')!r} file, expected {kind!r}")
     if header.get("format") != FORMAT_VERSION:
         raise CheckpointError(f"{path}: format version {header.get('format')} is not supported "
                               f"(this jaxseep reads version {FORMAT_VERSION}); regenerate it")
     listed = header.get("arrays", {})
-    if set(listed) != set(arrays):
-        raise CheckpointError(f"{path}: corrupt {kind} file (arrays {sorted(arrays)} do not "
-                              f"match the header's {sorted(listed)})")
-    if _digest_npz(arrays) != header.get("sha256"):
-        raise CheckpointError(f"{path}: corrupt {kind} file (the array data do not match the "
-                              "header's SHA-256)")
     meta = header.get("meta", {})
+    if not isinstance(listed, dict) or set(listed) != set(arrays):
+        raise CheckpointError(f"{path}: corrupt {kind} file (its arrays do not match the "
+                              "header's list)")
+    if _file_digest(kind, meta, listed, arrays) != header.get("sha256"):
+        raise CheckpointError(f"{path}: corrupt {kind} file (the header or the array data do "
+                              "not match the file's SHA-256)")
     if expect:
         bad = [k for k in expect if _norm(meta.get(k)) != _norm(expect[k])]
         if bad:

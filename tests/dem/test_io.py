@@ -46,7 +46,7 @@ def test_corrupt_or_mismatched_checkpoints_are_refused(tmp_path):
         io.load_state(bad)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip file")
-    with pytest.raises(ValueError, match="not a readable"):
+    with pytest.raises(ValueError, match="corrupt or truncated"):
         io.load_state(junk)
     with pytest.raises(ValueError, match="no such file"):
         io.load_state(tmp_path / "missing.npz")

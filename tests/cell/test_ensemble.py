@@ -1,0 +1,79 @@
+"""The derivative of the seed-mean ε* with a 95% interval over the seeds: shared-seed central
+differences and SPSA of the exact ε*, from the API and the CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jaxseep import cell as jc
+from jaxseep.cli import main
+
+RATIO = 0.0762
+KW = dict(plate_speed=0.25, eps_max=0.7)  # the fast plate of the proxy tests
+
+
+@pytest.fixture(scope="module")
+def cells():
+    return [jc.load_cell(s, jc.CellConfig.small()) for s in (0, 1)]
+
+
+@pytest.fixture(scope="module")
+def fd(cells):
+    return jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="fd", rel_step=0.1, **KW)
+
+
+def test_fd_is_the_mean_of_each_seeds_shared_packing_difference(cells, fd):
+    h = fd.steps["kmp"]
+    kmp = fd.values["kmp"]
+    assert kmp == pytest.approx(RATIO * cells[0].config.kmm) and h == pytest.approx(0.1 * kmp)
+    hi = jc.compress(cells[0], RATIO, theta={"kmp": kmp + h}, **KW).eps_star
+    lo = jc.compress(cells[0], RATIO, theta={"kmp": kmp - h}, **KW).eps_star
+    assert fd.per_seed["kmp"][0] == pytest.approx((hi - lo) / (2 * h), rel=1e-12)
+    assert fd.d_eps_star_mean["kmp"] == pytest.approx(np.mean(fd.per_seed["kmp"]))
+    lo95, hi95 = fd.ci95["kmp"]
+    assert lo95 < fd.d_eps_star_mean["kmp"] < hi95 and fd.n_used["kmp"] == 2
+    assert fd.plain_runs == 2 * (1 + 2)  # the point and two shifted runs per seed
+
+
+def test_spsa_with_one_parameter_and_direction_is_central_differences(cells, fd):
+    sp = jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="spsa", rel_step=0.1,
+                              n_directions=1, **KW)
+    np.testing.assert_allclose(sp.per_seed["kmp"], fd.per_seed["kmp"], rtol=1e-12)
+    assert sp.plain_runs == fd.plain_runs
+
+
+def test_mean_ci95_is_the_student_t_interval():
+    m, (lo, hi), n = jc.mean_ci95([1.0, 2.0, 3.0, None, math.nan])
+    assert n == 3 and m == 2.0 and hi - m == pytest.approx(4.302652729911275 * 1.0 / math.sqrt(3))
+    assert math.isnan(jc.mean_ci95([1.0])[1][0])
+
+
+@pytest.mark.parametrize("kw,name", [(dict(estimator="x"), "estimator"),
+                                     (dict(wrt=("nope",)), "wrt"),
+                                     (dict(rel_step=0.9), "rel_step")])
+def test_bad_arguments_are_refused_before_any_run(cells, kw, name):
+    args = dict(wrt=("kmp",))
+    args.update(kw)
+    with pytest.raises(ValueError, match=name):
+        jc.ensemble_gradient(cells, RATIO, **args, **KW)
+
+
+def test_the_cli_reports_the_mean_derivative_its_interval_and_cost(capsys, fd):
+    code = main(["cell", "--small", "--seeds", "2", "--kmp-ratio", str(RATIO), "--plate-speed",
+                 "0.25", "--ensemble-grad", "kmp", "--grad-step", "0.1", "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert out["d_eps_star_mean"]["kmp"] == pytest.approx(fd.d_eps_star_mean["kmp"], rel=1e-12)
+    assert out["d_eps_star_mean_ci95"]["kmp"] == pytest.approx(list(fd.ci95["kmp"]), rel=1e-12)
+    assert out["ensemble_grad_plain_runs"] == 4  # the two base runs are the compressions
+
+
+def test_set_changes_a_parameter_for_the_same_packing_and_is_echoed(capsys, cells):
+    code = main(["cell", "--small", "--kmp-ratio", str(RATIO), "--plate-speed", "0.25",
+                 "--set", "k_cytoplasm=0.3", "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    ref = jc.compress(cells[0], RATIO, theta={"k_cytoplasm": 0.3}, **KW)
+    assert code == 0 and out["theta"] == {"k_cytoplasm": 0.3}
+    assert out["eps_star"] == ref.eps_star
