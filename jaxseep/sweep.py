@@ -180,11 +180,11 @@ def sweep_max_seepage(*, kmp, kmm, rm, rp, law="linear", pore=2, outputs: Sequen
     return SweepResult(axes=axes, values=values, fixed=fixed, devices=int(mesh.devices.size))
 
 
-@functools.lru_cache(maxsize=None)
 def _jitted_kernel(law, pore, outputs):
-    return jax.jit(functools.partial(_kernel, law=law, pore=pore, outputs=outputs))
+    return functools.partial(_kernel, law=law, pore=pore, outputs=outputs)
 
 
+@functools.partial(jax.jit, static_argnames=("law", "pore", "outputs"))
 def _kernel(kmp, kmm, rm, rp, *, law, pore, outputs):
     m = analytic.max_seepage(Params(kmp, kmm, rm, rp), law, pore=pore)
     return tuple(getattr(m, o) for o in outputs)

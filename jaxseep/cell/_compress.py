@@ -44,7 +44,7 @@ class Compression:
     - ``kmp``, ``kmm`` [nN/µm^2], ``kmp_ratio``, ``diameter`` [µm], ``plate_speed`` [µm/s],
       ``dt`` [s], ``steps``, ``wall_time_s``, ``seed``.
     - ``frames``: with ``compress(..., trajectory=True)``, the state after every compiled chunk
-      of the compression (host copies; for :func:`jaxseep.dem.io.write_xyz_frames`).
+      of the compression (host copies; for :func:`jaxseep.dem.io.write_xyz`).
     """
 
     status: str

@@ -258,6 +258,8 @@ def run_intervals(scene, params, state, nbrs, limit, *, chunk_intervals: int, ch
                    batched=batched)
     if count is not None:
         c = dataclasses.replace(c, count=jnp.asarray(count, jnp.int32))
+    if progress is not None:
+        progress(label, int(np.min(np.asarray(c.count))), total_intervals)
     chunks = 0
     while not bool(np.all(np.asarray(c.done))):
         if max_chunks is not None and chunks >= max_chunks:

@@ -209,7 +209,7 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
 
     matplotlib.use("Agg")
     from jaxseep.cell import contact_load
-    from jaxseep.dem import io
+    from jaxseep.dem import io, plate_position
     from jaxseep.plots import cell as plots
 
     out.mkdir(parents=True, exist_ok=True)
@@ -241,8 +241,10 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
         if not first.frames or first.status == "seeped":
             frames.append(first.state)  # the state at the first seepage
         files["xyz"] = str(out / "cell_trajectory.xyz")
-        io.write_xyz_frames(files["xyz"], frames,
-                            values=[contact_load(s, first.params) for s in frames])
+        io.write_xyz(files["xyz"], frames,
+                     values=[contact_load(s, first.params) for s in frames],
+                     info=[{"plate_y": float(plate_position(first.params, s.time))}
+                           for s in frames])
         files["trajectory_npz"] = str(out / "cell_trajectory.npz")
         io.save_npz(files["trajectory_npz"], "trajectory",
                     {"kmp_ratio": first.kmp_ratio, "seed": first.seed,

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -41,32 +42,68 @@ def print_json(obj) -> None:
 
 
 class Progress:
-    """A one-line progress bar on stderr, shown once a run has taken more than ``after`` s."""
+    """A one-line progress bar on stderr for the phases of a run, from its first second.
 
-    def __init__(self, enabled=True, after=2.0, stream=None):
+    ``progress(stage, done, total)`` is called by the library (``done = 0`` when a phase
+    starts); a background ticker redraws the line every ``tick`` seconds, so that the wait for
+    the first chunk of a phase (which includes compiling it: the first run in a process only,
+    or none with the persistent compilation cache) shows its elapsed time and says so. Nothing
+    is drawn for a run shorter than ``after`` seconds."""
+
+    def __init__(self, enabled=True, after=1.0, stream=None, tick=0.5):
         self.enabled = enabled
         self.after = after
         self.stream = stream or sys.stderr
         self.t0 = time.perf_counter()
         self.shown = False
+        self._state = None
+        self._phase_t0 = self.t0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._ticker = None
+        if enabled:
+            self._ticker = threading.Thread(target=self._tick, args=(tick,), daemon=True)
+            self._ticker.start()
+
+    def _tick(self, tick):
+        while not self._stop.wait(tick):
+            with self._lock:
+                if self._state is not None:
+                    self._draw(*self._state)
 
     def __call__(self, stage, done, total):
         if not self.enabled:
             return
-        elapsed = time.perf_counter() - self.t0
+        with self._lock:
+            if self._state is None or self._state[0] != stage:
+                self._phase_t0 = time.perf_counter()
+            self._state = (stage, done, total)
+            self._draw(stage, done, total)
+
+    def _draw(self, stage, done, total):
+        now = time.perf_counter()
+        elapsed = now - self.t0
         if elapsed < self.after and not self.shown:
             return
         self.shown = True
-        frac = min(1.0, done / max(total, 1))
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{stage[:34]:<34} [{bar:<30}] {100 * frac:5.1f}% {elapsed:6.1f}s")
+        if done <= 0:
+            text = (f"{stage[:34]:<34} compiling and running its first chunk (compilation: "
+                    f"first run only) {now - self._phase_t0:5.1f}s")
+        else:
+            frac = min(1.0, done / max(total, 1))
+            bar = "#" * int(30 * frac)
+            text = f"{stage[:34]:<34} [{bar:<30}] {100 * frac:5.1f}% {elapsed:6.1f}s"
+        self.stream.write(f"\r{text:<100}")
         self.stream.flush()
 
     def close(self):
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.shown = False
+        self._stop.set()
+        with self._lock:
+            self._state = None
+            if self.shown:
+                self.stream.write("\n")
+                self.stream.flush()
+                self.shown = False
 
 
 def enable_compile_cache():

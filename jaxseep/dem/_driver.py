@@ -127,28 +127,35 @@ def simulate(scene, params, state, n_steps: int, *, nbrs=None, until: Optional[C
     return _scan(scene, params, state, nbrs, done, n_steps, until, checkpoint, batched)
 
 
-@functools.lru_cache(maxsize=64)
+@functools.partial(jax.jit, static_argnames=("scene", "n_steps", "until", "batched"))
+def _chunk(params, state, nbrs, done, *, scene, n_steps, until, batched):
+    return _scan(scene, params, state, nbrs, done, n_steps, until, False, batched)
+
+
 def _compiled_chunk(scene, n_steps, until, batched):
-    def chunk(params, state, nbrs, done):
-        return _scan(scene, params, state, nbrs, done, n_steps, until, False, batched)
+    """The compiled chunk of :func:`run` (by jit's own cache, keyed on the static arguments)."""
+    return functools.partial(_chunk, scene=scene, n_steps=n_steps, until=until,
+                             batched=batched)
 
-    return jax.jit(chunk)
+
+@functools.partial(jax.jit, static_argnames=("scene", "batched"))
+def _init(params, state, *, scene, batched):
+    init = lambda p, s: _integrate.initialize(scene, p, s)  # noqa: E731
+    return (jax.vmap(init) if batched else init)(params, state)
 
 
-@functools.lru_cache(maxsize=64)
 def _compiled_init(scene, batched):
-    def init(params, state):
-        return _integrate.initialize(scene, params, state)
-
-    if batched:
-        init = jax.vmap(init)
-    return jax.jit(init)
+    return functools.partial(_init, scene=scene, batched=batched)
 
 
-@functools.lru_cache(maxsize=64)
-def _compiled_until(until, batched):
+@functools.partial(jax.jit, static_argnames=("until", "batched"))
+def _until(state, params, *, until, batched):
     fn = (lambda s, p: jnp.asarray(until(s, p), bool))
-    return jax.jit(jax.vmap(fn) if batched else fn)
+    return (jax.vmap(fn) if batched else fn)(state, params)
+
+
+def _compiled_until(until, batched):
+    return functools.partial(_until, until=until, batched=batched)
 
 
 def _allocate(scene, params, state, batched, max_reallocations):

@@ -9,7 +9,7 @@ and shapes, and one SHA-256 over that header and the array bytes. Files are writ
 library file, wrong kind or version, an edited header or array, or a mismatch with the run that
 wants it (which keys, with both values). Arrays are stored exactly, so a run resumed from its
 checkpoint continues bit for bit. :func:`save_state` / :func:`load_state` store an engine
-:class:`~jaxseep.dem.State` in it; :func:`write_xyz_frames` writes extended XYZ frames and
+:class:`~jaxseep.dem.State` in it; :func:`write_xyz` writes extended XYZ frames and
 :func:`read_xyz` reads them back.
 """
 
@@ -29,10 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxseep.dem._state import MEMBRANE, State
+from jaxseep.dem._state import CYTOPLASM, MEMBRANE, State
 
 __all__ = ["save_state", "load_state", "write_xyz", "CheckpointError", "save_npz", "load_npz",
-           "flatten_tree", "unflatten_tree", "write_xyz_frames", "read_xyz", "FORMAT_VERSION"]
+           "flatten_tree", "unflatten_tree", "read_xyz", "FORMAT_VERSION", "XYZ_SPECIES"]
 
 _PER_AXIS = ("pos", "vel", "force", "mobile", "load_dir")
 
@@ -102,27 +102,6 @@ def load_state(path, *, n: Optional[int] = None, dim: Optional[int] = None,
     except KeyError as err:
         raise CheckpointError(f"{path}: not a state file (no array {err})") from None
     return State(**fields)
-
-
-def write_xyz(path, state: State, *, append: bool = True, comment: str = "") -> None:
-    """Append (or write) one extended-XYZ frame of the active particles (OVITO reads it):
-    species ``M``/``C`` (membrane, cytoplasm), position (z = 0 in 2D), radius, velocity."""
-    alive = np.asarray(state.alive)
-    pos = [np.asarray(p)[alive] for p in state.pos]
-    vel = [np.asarray(v)[alive] for v in state.vel]
-    while len(pos) < 3:
-        pos.append(np.zeros_like(pos[0]))
-        vel.append(np.zeros_like(vel[0]))
-    radius = np.asarray(state.radius)[alive]
-    species = np.where(np.asarray(state.ptype)[alive] == MEMBRANE, "M", "C")
-    lines = [str(len(radius)),
-             f'Properties=species:S:1:pos:R:3:radius:R:1:vel:R:3 Time={float(state.time)!r}'
-             + (f' Comment="{comment}"' if comment else "")]
-    for i in range(len(radius)):
-        lines.append(f"{species[i]} {pos[0][i]:.10g} {pos[1][i]:.10g} {pos[2][i]:.10g} "
-                     f"{radius[i]:.10g} {vel[0][i]:.10g} {vel[1][i]:.10g} {vel[2][i]:.10g}")
-    with open(path, "a" if append else "w") as fh:
-        fh.write("\n".join(lines) + "\n")
 
 
 # --- the verified npz container ------------------------------------------------------------
@@ -247,48 +226,77 @@ def unflatten_tree(prefix: str, arrays: dict, like, path, strict_dtype: bool = T
 # --- extended XYZ ------------------------------------------------------------------------------
 
 
-def write_xyz_frames(path, frames, *, values=None,
-                     value_name: str = "contact_load") -> Path:
-    """Write states (one or a sequence) as extended XYZ frames, replacing ``path``.
+#: Element symbols of the particle types in XYZ files (ASE reads only element symbols; the
+#: ``kind`` column names the types): membrane ``Mg``, cytoplasm ``C``.
+XYZ_SPECIES = {MEMBRANE: "Mg", CYTOPLASM: "C"}
+_KIND_NAMES = {MEMBRANE: "membrane", CYTOPLASM: "cytoplasm"}
 
-    Per particle: ``species`` (M/C), ``pos`` (z = 0 in 2D), ``radius``, ``type`` (0/1),
-    ``index`` (in the state) and, if ``values`` (one array per frame, or one for all) is given,
-    ``value_name``. Inactive particles are left out. Units: µm, s, nN.
+
+def write_xyz(path, frames, *, append: bool = False, values=None,
+              value_name: str = "contact_load", info=None) -> Path:
+    """Write states (one or a sequence) as extended XYZ frames that OVITO and ``ase.io.read``
+    open; ``append`` adds them to an existing file, else the file is replaced atomically.
+
+    Per particle: ``species`` (element symbols, :data:`XYZ_SPECIES`), ``pos`` [µm] (z = 0 in
+    2D), ``radius`` [µm], ``vel`` [µm/s], ``forces`` [nN], ``kind`` (membrane/cytoplasm),
+    ``type`` (0/1), ``index`` (in the state) and, if ``values`` (one array per frame, or one for
+    all) is given, ``value_name``. Per frame: ``Time`` [s], a ``Lattice`` box around the
+    particles, ``pbc="F F F"`` and the entries of ``info`` (a dict, or one per frame, e.g.
+    ``{"plate_y": 12.3}``). Inactive particles are left out.
     """
     frames = frames if isinstance(frames, (list, tuple)) else [frames]
     path = Path(path)
     lines = []
     for f, st in enumerate(frames):
         pos = [np.asarray(p) for p in st.pos]
-        while len(pos) < 3:
-            pos.append(np.zeros_like(pos[0]))
+        vel = [np.asarray(v) for v in st.vel]
+        frc = [np.asarray(v) for v in st.force]
+        for arr in (pos, vel, frc):
+            while len(arr) < 3:
+                arr.append(np.zeros_like(pos[0]))
         r = np.asarray(st.radius)
         t = np.asarray(st.ptype)
         idx = np.flatnonzero(np.asarray(st.alive))
-        props = "species:S:1:pos:R:3:radius:R:1:type:I:1:index:I:1"
+        props = ("species:S:1:pos:R:3:radius:R:1:vel:R:3:forces:R:3:kind:S:1:type:I:1:"
+                 "index:I:1")
         v = None
         if values is not None:
             v = np.asarray(values[f] if isinstance(values, (list, tuple)) else values)
             props += f":{value_name}:R:1"
+        extra = info[f] if isinstance(info, (list, tuple)) else (info or {})
         xs = np.concatenate([pos[0][idx], pos[1][idx]])
         lo, hi = float(np.min(xs)) - 2.0, float(np.max(xs)) + 2.0
         L = hi - lo
+        keys = "".join(f" {k}={float(val):.10g}" for k, val in extra.items())
         lines.append(str(len(idx)))
         lines.append(f'Lattice="{L:.6g} 0 0 0 {L:.6g} 0 0 0 1" Origin="{lo:.6g} {lo:.6g} -0.5" '
-                     f'Properties={props} Time={float(np.asarray(st.time)):.10g} pbc="F F F"')
+                     f'Properties={props} Time={float(np.asarray(st.time)):.10g}{keys} '
+                     'pbc="F F F"')
         for i in idx:
-            sp = "M" if t[i] == 0 else "C"
-            row = (f"{sp} {pos[0][i]:.10g} {pos[1][i]:.10g} {pos[2][i]:.10g} {r[i]:.10g} "
-                   f"{int(t[i])} {int(i)}")
+            row = (f"{XYZ_SPECIES.get(int(t[i]), 'X')} {pos[0][i]:.10g} {pos[1][i]:.10g} "
+                   f"{pos[2][i]:.10g} {r[i]:.10g} {vel[0][i]:.10g} {vel[1][i]:.10g} "
+                   f"{vel[2][i]:.10g} {frc[0][i]:.10g} {frc[1][i]:.10g} {frc[2][i]:.10g} "
+                   f"{_KIND_NAMES.get(int(t[i]), 'other')} {int(t[i])} {int(i)}")
             if v is not None:
                 row += f" {v[i]:.10g}"
             lines.append(row)
-    path.write_text("\n".join(lines) + "\n")
+    text = "\n".join(lines) + "\n"
+    if append and path.exists():
+        with open(path, "a") as fh:
+            fh.write(text)
+    else:
+        tmp = path.with_name(f"{path.name}.{os.getpid()}-{uuid.uuid4().hex[:12]}.tmp")
+        try:
+            tmp.write_text(text)
+            tmp.replace(path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
     return path
 
 
 def read_xyz(path) -> list:
-    """Read an extended XYZ file (as written by :func:`write_xyz` or :func:`write_xyz_frames`, or any file with a
+    """Read an extended XYZ file (as written by :func:`write_xyz`, or any file with a
     ``Properties=`` comment line): a list of frames, each a dict of property name -> array
     plus ``"info"`` (the other ``key=value`` pairs of the comment line)."""
     import shlex

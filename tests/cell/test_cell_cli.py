@@ -39,6 +39,13 @@ def test_cell_json_and_files(capsys, tmp_path):
 
     frames = io.read_xyz(tmp_path / "cell_trajectory.xyz")
     assert len(frames) >= 3 and all(len(f["radius"]) == 196 for f in frames)
+    ase_io = pytest.importorskip("ase.io")  # what OVITO and ASE users open it with
+    atoms = ase_io.read(tmp_path / "cell_trajectory.xyz", index=":")
+    assert len(atoms) == len(frames)
+    assert set(atoms[0].get_chemical_symbols()) == {"Mg", "C"}
+    assert sum(k == "membrane" for k in atoms[0].arrays["kind"]) == 60
+    plate = [float(a.info["plate_y"]) for a in atoms]
+    assert plate[0] >= plate[-1] and plate[1] > plate[-1]  # the plate descends
     meta, traj = io.load_npz(tmp_path / "cell_trajectory.npz", "trajectory")
     assert traj["x"].shape == (len(frames), 196)
     csv = np.loadtxt(tmp_path / "cell_force.csv", delimiter=",", skiprows=1)

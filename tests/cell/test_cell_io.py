@@ -84,12 +84,13 @@ def test_xyz_roundtrip(tmp_path):
 
     cell = load_cell(0)
     load = contact_load(cell)
-    p = io.write_xyz_frames(tmp_path / "c.xyz", [cell.state, cell.state], values=[load, load])
+    p = io.write_xyz(tmp_path / "c.xyz", [cell.state, cell.state], values=[load, load],
+                     info=[{"plate_y": 16.0}, {"plate_y": 15.5}])
     frames = io.read_xyz(p)
     assert len(frames) == 2
     f = frames[0]
     assert len(f["species"]) == 1055
-    assert set(f["species"]) == {"M", "C"} and np.sum(f["species"] == "M") == 155
+    assert set(f["species"]) == {"Mg", "C"} and np.sum(f["kind"] == "membrane") == 155
     np.testing.assert_allclose(f["pos"][:, 0], np.asarray(cell.state.pos[0]), rtol=1e-9)
     np.testing.assert_allclose(f["pos"][:, 1], np.asarray(cell.state.pos[1]), rtol=1e-9)
     np.testing.assert_allclose(f["pos"][:, 2], 0.0)
@@ -99,23 +100,26 @@ def test_xyz_roundtrip(tmp_path):
     head = p.read_text().splitlines()[1]
     assert "Properties=species:S:1:pos:R:3:radius:R:1" in head
     ase = pytest.importorskip("ase.io")
-    atoms = ase.read(str(p), index=0)
-    assert len(atoms) == 1055
+    every = ase.read(str(p), index=":")
+    assert len(every) == 2 and len(every[0]) == 1055
+    assert float(every[1].info["plate_y"]) == 15.5
+    np.testing.assert_allclose(every[0].get_velocities()[:, 0] * 0 + every[0].arrays["vel"][:, 0],
+                               np.asarray(cell.state.vel[0]), rtol=1e-9, atol=1e-12)
 
 
 def test_xyz_skips_inactive(tmp_path):
     cell = load_cell(0)
     x, y, r, alive = cell.stages["grown"]
     st = cell.state.replace(alive=jax.numpy.asarray(alive))
-    f = io.read_xyz(io.write_xyz_frames(tmp_path / "g.xyz", st))[0]
+    f = io.read_xyz(io.write_xyz(tmp_path / "g.xyz", st))[0]
     assert len(f["species"]) == 155 + 450
 
 
 def test_read_xyz_reads_the_engine_writer(tmp_path):
     cell = load_cell(0)
     p = tmp_path / "e.xyz"
-    io.write_xyz(p, cell.state, append=False)
     io.write_xyz(p, cell.state)
+    io.write_xyz(p, cell.state, append=True)
     frames = io.read_xyz(p)
     assert len(frames) == 2 and len(frames[1]["radius"]) == 1055
     np.testing.assert_allclose(frames[1]["pos"][:, 1], np.asarray(cell.state.pos[1]), rtol=1e-9)

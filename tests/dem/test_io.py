@@ -55,12 +55,12 @@ def test_corrupt_or_mismatched_checkpoints_are_refused(tmp_path):
 def test_xyz_frame_lists_active_particles(tmp_path):
     state = mini_cell()
     path = tmp_path / "t.xyz"
-    io.write_xyz(path, state, append=False)
     io.write_xyz(path, state)
+    io.write_xyz(path, state, append=True)
     lines = path.read_text().splitlines()
     assert lines[0] == str(state.n) and "Properties=species:S:1:pos:R:3" in lines[1]
     assert len(lines) == 2 * (state.n + 2)
-    assert lines[2].split()[0] == "M" and len(lines[2].split()) == 8
+    assert lines[2].split()[0] == "Mg" and len(lines[2].split()) == 14
 
 
 def test_writers_of_the_same_file_at_once_leave_one_whole_file(tmp_path):
