@@ -1,6 +1,6 @@
 """Does the initialisation's kmp matter? Shared cell vs a cell initialised at each ratio.
 
-The shipped design (``jaxseep/dem/_cell.py``): every compression starts from the seed's cell
+The shipped design (``docs/cell.md``): every compression starts from the seed's cell
 initialised at ``init_kmp_ratio = 0.2`` and relaxed at the compression's own kmp. The
 alternative initialises the cell at the compression's ratio (``CellConfig(init_kmp_ratio=r)``,
 cached on disk). This suite compresses both for a few seeds at three ratios and records ``ε*``,
