@@ -95,7 +95,7 @@ import numpy as np
 from jaxseep import analytic
 from jaxseep.cell._compress import STATE_PARAMS, apply_theta, point_values, prepare
 from jaxseep.cell._detect import gap_signed_distances, inside_polygon, probe_distances
-from jaxseep.cell._loop import FirstSeepage, Observer, interval_scan, loop_start
+from jaxseep.cell._loop import FirstSeepage, Observer, _vm, interval_scan, loop_start
 from jaxseep.dem import (FLAG_OVERFLOW, build_neighbors, grow_neighbors, initialize,
                          raise_for_flags, rerun_on_overflow, stack_trees)
 
@@ -408,10 +408,6 @@ class _Answered:
 
     def __call__(self, record):
         return record["answered"]
-
-
-def _vm(fn, batched):
-    return jax.vmap(fn) if batched else fn
 
 
 def _relax(static, params, state, fmax, batched=False, diameter=None):

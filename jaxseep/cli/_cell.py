@@ -43,12 +43,18 @@ def _seeds(args):
     return [args.seed]
 
 
-def _theta(args) -> dict:
-    """``--set NAME=VALUE`` options as a dict, checked before any work."""
+def _parameter_names() -> set:
+    """The names ``--set`` and ``--ensemble-grad`` accept: engine parameters and the cell's
+    radii and ring rest length."""
     from jaxseep.cell import STATE_PARAMS
     from jaxseep.dem import Params
 
-    names = {f for f in Params.__dataclass_fields__} | set(STATE_PARAMS)
+    return set(Params.__dataclass_fields__) | set(STATE_PARAMS)
+
+
+def _theta(args) -> dict:
+    """``--set NAME=VALUE`` options as a dict, checked before any work."""
+    names = _parameter_names()
     theta = {}
     for item in getattr(args, "set", []) or []:
         name, sep, value = item.partition("=")
@@ -68,12 +74,9 @@ def _theta(args) -> dict:
 
 def _ensemble_wrt(args) -> tuple:
     """``--ensemble-grad`` names, checked before any work."""
-    from jaxseep.cell import STATE_PARAMS
-    from jaxseep.dem import Params
-
     if not getattr(args, "ensemble_grad", None):
         return ()
-    names = {f for f in Params.__dataclass_fields__} | set(STATE_PARAMS)
+    names = _parameter_names()
     wrt = tuple(n.strip() for n in args.ensemble_grad.split(",") if n.strip())
     bad = [n for n in wrt if n not in names]
     if bad or not wrt:
@@ -382,9 +385,7 @@ def register(subparsers) -> None:
 def _grad(cell, args) -> dict:
     """The ``--grad`` part of ``jaxseep cell --json``: ``eps_proxy`` and ``d_eps_proxy`` (keyed
     by kmp, kmm, rm; per nN/µm^2 and per µm), the margin proxy, the window and the cost."""
-    window = getattr(args, "grad_window", 2)
-    if window is not None and window < 0:
-        raise ValueError(f"--grad-window must be non-negative, got {window}")
+    window = getattr(args, "grad_window", 2)  # checked before any work, in _compress
     from jaxseep.cell import eps_proxy_grad, proxy_setup
 
     setup = proxy_setup(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
