@@ -16,6 +16,9 @@ from jaxseep.analytic._curve import (
 from jaxseep.analytic._energy import energy_difference, force_difference, seepage_energy
 from jaxseep.analytic._equilibrium import Pore, get_pore
 from jaxseep.analytic._params import Params, check_law, check_params
+from jaxseep.analytic._pretension import (PretensionedSeepage, PretensionParams,
+                                          check_pretension_params, max_seepage_pretensioned,
+                                          passes_untouched, tension_from_spacing)
 from jaxseep.analytic._sensitivity import (
     Advice,
     RadiusOptimum,
@@ -66,4 +69,10 @@ __all__ = [
     "get_pore",
     "check_law",
     "check_params",
+    "PretensionParams",
+    "PretensionedSeepage",
+    "max_seepage_pretensioned",
+    "passes_untouched",
+    "tension_from_spacing",
+    "check_pretension_params",
 ]
