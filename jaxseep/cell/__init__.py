@@ -27,6 +27,9 @@ from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_p
 from jaxseep.cell._ensemble import ESTIMATORS, EnsembleGradient, ensemble_gradient, mean_ci95
 from jaxseep.cell._detect import (SeepageTest, gap_signed_distances, inside_polygon, nearest_gap,
                                   probe_distances, seepage_test)
+from jaxseep.cell._detect3d import (inside_mesh, membrane_triangles, nearest_triangle,
+                                    seepage_test_3d, winding_number)
+from jaxseep.cell._mesh import ICOSPHERE_COUNTS, SphereMesh, icosphere, icosphere_subdivisions
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, LoopState, Observer, PlateForce,
                                 concat_records, interval_scan, loop_start, run_intervals)
 from jaxseep.cell._measure import contact_load, measure
@@ -49,6 +52,9 @@ __all__ = [
     # detection
     "SeepageTest", "seepage_test", "inside_polygon", "nearest_gap", "gap_signed_distances",
     "probe_distances",
+    # the 3D cell: membrane mesh and detection
+    "SphereMesh", "icosphere", "icosphere_subdivisions", "ICOSPHERE_COUNTS", "winding_number",
+    "inside_mesh", "nearest_triangle", "membrane_triangles", "seepage_test_3d",
     # the one loop and the compression
     "Observer", "LoopState", "loop_start", "interval_scan", "run_intervals", "concat_records",
     "ExactSeepage", "PlateForce", "FirstSeepage", "default_observers", "prepare", "Compression", "compress",
