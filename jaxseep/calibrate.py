@@ -13,8 +13,11 @@ that bounds it (the rigid-contact limit (14) for ``kmp``, the rigid-membrane lim
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import signal
+import threading
 import time
 from typing import Callable, Dict, List, Optional
 
@@ -40,6 +43,88 @@ class FitResult:
     converged: bool
     history: List[float]
     wall_time_s: float
+
+
+class _Interrupts:
+    """Ctrl-C during a calibration whose objective runs on the host (``jax.pure_callback``).
+
+    A ``KeyboardInterrupt`` must never unwind out of a host callback through the compiled
+    program that called it (measured: a traceback from XLA and exit 1, or a segfault). While
+    :meth:`guard` is active, SIGINT raises ``KeyboardInterrupt`` as usual outside callbacks
+    and, inside the Python code of a callback wrapped by :meth:`callback`, the wrapper catches
+    it, records it and returns NaN placeholders at once; a SIGINT that lands in the wrapper's
+    own bookkeeping is only recorded. :func:`fit` calls :meth:`check` after every compiled step,
+    which raises the recorded ``KeyboardInterrupt`` in ordinary Python code."""
+
+    def __init__(self):
+        self.pending = False
+        self.in_callback = False
+        self.raising = False
+        self.depth = 0
+
+    def _handler(self, previous):
+        def handle(signum, frame):
+            self.pending = True
+            if self.in_callback and not self.raising:
+                return  # in the callback's bookkeeping: raised by check() after the step
+            if callable(previous):
+                previous(signum, frame)
+            elif previous != signal.SIG_IGN:
+                raise KeyboardInterrupt
+        return handle
+
+    @contextlib.contextmanager
+    def guard(self):
+        """Active for the duration of a calibration (the main thread only; nests)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        self.depth += 1
+        previous = None
+        if self.depth == 1:
+            self.pending = False
+            previous = signal.signal(signal.SIGINT, self._handler(signal.getsignal(signal.SIGINT)))
+        try:
+            yield
+        finally:
+            self.depth -= 1
+            if self.depth == 0:
+                signal.signal(signal.SIGINT, previous)
+                self.pending = self.in_callback = self.raising = False
+
+    def check(self) -> None:
+        if self.pending:
+            self.pending = False
+            raise KeyboardInterrupt
+
+    def callback(self, fn, shapes):
+        """``fn`` for ``jax.pure_callback`` with result ``shapes``: after a Ctrl-C it returns NaN
+        placeholders (never raises into the compiled caller)."""
+
+        def placeholder():
+            return tuple(np.full(s.shape, np.nan, s.dtype) for s in shapes)
+
+        def wrapped(*args):
+            self.in_callback = True
+            try:
+                if self.pending:
+                    return placeholder()
+                self.raising = True
+                try:
+                    return fn(*args)
+                finally:
+                    self.raising = False
+            except KeyboardInterrupt:
+                self.raising = False
+                self.pending = True
+                return placeholder()
+            finally:
+                self.in_callback = False
+
+        return wrapped
+
+
+_INTERRUPTS = _Interrupts()
 
 
 def fit(loss_fn: Callable[[Dict[str, jax.Array]], jax.Array], init: Dict[str, float], *,
@@ -80,6 +165,7 @@ def fit(loss_fn: Callable[[Dict[str, jax.Array]], jax.Array], init: Dict[str, fl
     steps = 0
     for steps in range(1, max_steps + 1):
         z_new, state, value = step(z, state)
+        _INTERRUPTS.check()  # a Ctrl-C during a host callback of that step
         value = float(value)
         if not math.isfinite(value):
             raise FloatingPointError(f"fit: the loss became non-finite at step {steps}; "
@@ -93,12 +179,15 @@ def fit(loss_fn: Callable[[Dict[str, jax.Array]], jax.Array], init: Dict[str, fl
             converged = True
             break
     final = float(objective(z))
+    _INTERRUPTS.check()
     return FitResult(values={k: float(jnp.exp(v)) for k, v in z.items()}, loss=final, steps=steps,
                      converged=converged or final <= loss_tol, history=history,
                      wall_time_s=time.perf_counter() - start)
 
 
 _FIELDS = analytic.Params._fields
+
+
 
 
 def calibrate_max_seepage(params: analytic.Params, target_force: float, param: str = "kmp", law="linear", *,
@@ -257,7 +346,7 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
 
     def eps_and_slope(z):
         shape = (jax.ShapeDtypeStruct((), z.dtype),) * 2
-        return jax.pure_callback(evaluate_clipped, shape, z)
+        return jax.pure_callback(_INTERRUPTS.callback(evaluate_clipped, shape), shape, z)
 
     def loss(values):
         # Gauss-Newton in log space: the gradient of this loss is (eps - target) / slope, the
@@ -269,8 +358,9 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
 
     opt = optimizer if optimizer is not None else optax.chain(optax.sgd(learning_rate),
                                                               optax.clip(max_log_step))
-    result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
-                 loss_tol=0.5 * (tol / hi) ** 2, step_tol=1e-6)
+    with _INTERRUPTS.guard():
+        result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
+                     loss_tol=0.5 * (tol / hi) ** 2, step_tol=1e-6)
     crossed = [t for t in trace if t["run"] == "crossed"]
     if crossed:  # the best evaluation (the objective is noisy at small scales)
         best = min(crossed, key=lambda t: abs(t["eps_proxy"] - target_eps))
@@ -500,7 +590,7 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
 
     def loss_and_step(z):
         shape = (jax.ShapeDtypeStruct((), z.dtype),) * 2
-        return jax.pure_callback(evaluate, shape, z)
+        return jax.pure_callback(_INTERRUPTS.callback(evaluate, shape), shape, z)
 
     def loss(values):
         # value: the mean square; gradient in log space: the Gauss-Newton step mean(rJ)/mean(J^2)
@@ -511,8 +601,9 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
 
     opt = optimizer if optimizer is not None else optax.chain(optax.sgd(learning_rate),
                                                               optax.clip(max_log_step))
-    result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps, loss_tol=tol ** 2,
-                 step_tol=1e-6)
+    with _INTERRUPTS.guard():
+        result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
+                     loss_tol=tol ** 2, step_tol=1e-6)
     best = min(trace, key=lambda t: t["loss"])
     first = trace[0]
     value = best["value"]

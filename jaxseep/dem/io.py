@@ -4,8 +4,9 @@
 JSON document: the file's ``kind`` (``"state"``, ``"cell"``, ``"checkpoint"``, ...), the
 format version, the metadata that must match for the file to be used, the arrays' names, dtypes
 and shapes, and one SHA-256 over that header and the array bytes. Files are written atomically
-(a temporary file renamed into place). Loading raises :class:`CheckpointError` (a
-``ValueError``) naming the file and what is wrong: unreadable or truncated archive, not a
+(:func:`atomic_path`: a temporary file in the same folder, flushed to disk, renamed into
+place; every file a ``jaxseep`` command writes goes through it). Loading raises
+:class:`CheckpointError` (a ``ValueError``) naming the file and what is wrong: unreadable or truncated archive, not a
 library file, wrong kind or version, an edited header or array, or a mismatch with the run that
 wants it (which keys, with both values). Arrays are stored exactly, so a run resumed from its
 checkpoint continues bit for bit. :func:`save_state` / :func:`load_state` store an engine
@@ -15,14 +16,17 @@ checkpoint continues bit for bit. :func:`save_state` / :func:`load_state` store 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import os
+import re
+import shutil
+import time
 import uuid
-import zipfile
 from pathlib import Path
-from typing import Optional
+from typing import Iterator, Optional, Union
 
 import jax
 
@@ -32,7 +36,8 @@ import numpy as np
 from jaxseep.dem._state import CYTOPLASM, MEMBRANE, State
 
 __all__ = ["save_state", "load_state", "write_xyz", "CheckpointError", "save_npz", "load_npz",
-           "flatten_tree", "unflatten_tree", "read_xyz", "FORMAT_VERSION", "XYZ_SPECIES"]
+           "flatten_tree", "unflatten_tree", "read_xyz", "FORMAT_VERSION", "XYZ_SPECIES",
+           "atomic_path", "write_atomic", "clean_stale_temporaries"]
 
 _PER_AXIS = ("pos", "vel", "force", "mobile", "load_dir")
 
@@ -132,16 +137,9 @@ def save_npz(path, kind: str, meta: dict, arrays: dict) -> Path:
     header = {"kind": kind, "format": FORMAT_VERSION, "meta": meta, "arrays": listing,
               "sha256": _file_digest(kind, meta, listing, arrays)}
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode(), np.uint8)
-    # a temporary name of this writer's own: processes that write the same file at once (a
-    # cache filled by parallel jobs) each rename a whole file into place, never a mixed one
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{uuid.uuid4().hex[:12]}.tmp")
-    try:
+    with atomic_path(path) as tmp:
         with open(tmp, "xb") as fh:
             np.savez_compressed(fh, __header__=blob, **arrays)
-        tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 
@@ -223,6 +221,119 @@ def unflatten_tree(prefix: str, arrays: dict, like, path, strict_dtype: bool = T
     return jax.tree_util.tree_unflatten(treedef, out)
 
 
+# --- atomic writes -----------------------------------------------------------------------------
+
+# NAME.PID-RANDOM.tmp + NAME's suffix: writers that infer a format from the file name
+# (matplotlib's savefig, PIL) see the final suffix
+_TMP = re.compile(r"^(?P<name>.+)\.(?P<pid>\d+)-[0-9a-f]{12}\.tmp(\.[^.]*)?$")
+
+#: A temporary whose writer is no longer running is stale; one older than this is stale
+#: whatever its name says (a writer on another machine sharing the folder) [s].
+STALE_AFTER_S = 24 * 3600.0
+
+
+def _temporary_name(path: Path) -> Path:
+    return path.with_name(f"{path.name}.{os.getpid()}-{uuid.uuid4().hex[:12]}.tmp{path.suffix}")
+
+
+def _running(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # someone else's process
+    return True
+
+
+def clean_stale_temporaries(folder, name: Optional[str] = None, *,
+                            before: Optional[float] = None) -> list:
+    """Remove the temporaries that :func:`atomic_path` writers left in ``folder`` when they were
+    killed (of the file ``name`` only, if given): those last modified before ``before`` (a
+    ``time.time()``; default now) whose writer process is no longer running, or that are older
+    than :data:`STALE_AFTER_S`. A temporary of a writer still at work (another process filling
+    the same cache) is left alone. Returns the paths removed; never raises for a file that
+    vanished or cannot be removed."""
+    folder = Path(folder)
+    before = time.time() if before is None else before
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TMP.match(entry.name)
+        if m is None or (name is not None and m["name"] != name):
+            continue
+        try:
+            mtime = entry.stat(follow_symlinks=False).st_mtime
+            if not entry.is_file(follow_symlinks=False) or mtime >= before:
+                continue
+            if _running(int(m["pid"])) and time.time() - mtime < STALE_AFTER_S:
+                continue
+            os.unlink(entry.path)
+            removed.append(Path(entry.path))
+        except OSError:
+            continue
+    return removed
+
+
+def _fsync(path, directory: bool = False) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0))
+    except OSError:
+        if directory:
+            return  # a platform without directory handles
+        raise
+    try:
+        os.fsync(fd)
+    except OSError:
+        if not directory:
+            raise
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(path) -> Iterator[Path]:
+    """Write a file atomically: ``with atomic_path(p) as tmp: <write tmp>``.
+
+    ``tmp`` is a fresh name in ``p``'s folder (``NAME.PID-RANDOM.tmp`` + ``p``'s suffix, so
+    ``fig.savefig(tmp)`` infers the format from it). When the block ends normally the
+    temporary is flushed to disk (``fsync``) and renamed over ``p`` (``os.replace``), so a
+    reader, or a run killed at any instant, sees the old file or the new one, whole, never a
+    partial or empty one; if the block raises (``KeyboardInterrupt`` included) the temporary is
+    removed and ``p`` is untouched. Processes writing the same ``p`` at once each rename a whole
+    file. After the rename, temporaries of ``p`` left by killed writers are removed
+    (:func:`clean_stale_temporaries`). A block that writes nothing at ``tmp`` raises
+    ``FileNotFoundError``."""
+    path = Path(path)
+    tmp = _temporary_name(path)
+    started = time.time()
+    try:
+        yield tmp
+        _fsync(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    _fsync(path.parent if str(path.parent) else Path("."), directory=True)
+    clean_stale_temporaries(path.parent if str(path.parent) else Path("."), path.name,
+                            before=started)
+
+
+def write_atomic(path, data: Union[str, bytes]) -> Path:
+    """Write ``data`` (text, UTF-8, or bytes) to ``path`` atomically (:func:`atomic_path`)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "xb") as fh:
+            fh.write(data.encode() if isinstance(data, str) else data)
+    return path
+
+
 # --- extended XYZ ------------------------------------------------------------------------------
 
 
@@ -235,7 +346,8 @@ _KIND_NAMES = {MEMBRANE: "membrane", CYTOPLASM: "cytoplasm"}
 def write_xyz(path, frames, *, append: bool = False, values=None,
               value_name: str = "contact_load", info=None) -> Path:
     """Write states (one or a sequence) as extended XYZ frames that OVITO and ``ase.io.read``
-    open; ``append`` adds them to an existing file, else the file is replaced atomically.
+    open; ``append`` adds them to an existing file, else the file is replaced (either way
+    atomically, :func:`atomic_path`: a reader sees the old file or the new one, whole).
 
     Per particle: ``species`` (element symbols, :data:`XYZ_SPECIES`), ``pos`` [µm] (z = 0 in
     2D), ``radius`` [µm], ``vel`` [µm/s], ``forces`` [nN], ``kind`` (membrane/cytoplasm),
@@ -281,17 +393,11 @@ def write_xyz(path, frames, *, append: bool = False, values=None,
                 row += f" {v[i]:.10g}"
             lines.append(row)
     text = "\n".join(lines) + "\n"
-    if append and path.exists():
-        with open(path, "a") as fh:
+    with atomic_path(path) as tmp:
+        if append and path.exists():
+            shutil.copyfile(path, tmp)
+        with open(tmp, "a") as fh:
             fh.write(text)
-    else:
-        tmp = path.with_name(f"{path.name}.{os.getpid()}-{uuid.uuid4().hex[:12]}.tmp")
-        try:
-            tmp.write_text(text)
-            tmp.replace(path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
     return path
 
 
