@@ -160,6 +160,7 @@ def _reduced(params: PretensionParams):
     k, r, valid = nondimensional(_base(params))
     dtype = k.dtype
     h0 = _reduced_opening(params, dtype)
+    k, r, h0, valid = jnp.broadcast_arrays(k, r, h0, valid)
     valid = valid & jnp.isfinite(h0) & (h0 >= 0)
     passes = valid & (r <= h0)  # D = r - h0 <= 0: no contact, (27)
     h0 = jnp.where(valid & ~passes, h0, jnp.zeros_like(h0))
