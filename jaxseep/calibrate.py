@@ -136,6 +136,9 @@ def fit(loss_fn: Callable[[Dict[str, jax.Array]], jax.Array], init: Dict[str, fl
     ``optimizer`` defaults to ``optax.lbfgs()`` (with its zoom line search); any optax
     transformation works. Stops when ``loss <= loss_tol`` or the largest change of a log
     parameter is below ``step_tol``; ``converged`` says which happened before ``max_steps``.
+    Ctrl-C raises ``KeyboardInterrupt`` from this loop, also when it lands in one of this
+    module's host callbacks of the loss (caught there, raised after the compiled step: a
+    ``KeyboardInterrupt`` unwinding through compiled code has crashed the process).
     """
     for name, value in init.items():
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -159,6 +162,11 @@ def fit(loss_fn: Callable[[Dict[str, jax.Array]], jax.Array], init: Dict[str, fl
 
     z = {k: jnp.log(jnp.asarray(v, float)) for k, v in init.items()}
     state = opt.init(z)
+    with _INTERRUPTS.guard():
+        return _fit_loop(step, objective, z, state, max_steps, loss_tol, step_tol, callback)
+
+
+def _fit_loop(step, objective, z, state, max_steps, loss_tol, step_tol, callback) -> FitResult:
     history: List[float] = []
     converged = False
     start = time.perf_counter()
@@ -358,9 +366,8 @@ def calibrate_eps_star(target_eps: float, param: str = "kmp", *, cell=None, kmp_
 
     opt = optimizer if optimizer is not None else optax.chain(optax.sgd(learning_rate),
                                                               optax.clip(max_log_step))
-    with _INTERRUPTS.guard():
-        result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
-                     loss_tol=0.5 * (tol / hi) ** 2, step_tol=1e-6)
+    result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
+                 loss_tol=0.5 * (tol / hi) ** 2, step_tol=1e-6)
     crossed = [t for t in trace if t["run"] == "crossed"]
     if crossed:  # the best evaluation (the objective is noisy at small scales)
         best = min(crossed, key=lambda t: abs(t["eps_proxy"] - target_eps))
@@ -601,9 +608,8 @@ def fit_eps_table(param: str = "k_cytoplasm", *, ratios=None, targets=None, seed
 
     opt = optimizer if optimizer is not None else optax.chain(optax.sgd(learning_rate),
                                                               optax.clip(max_log_step))
-    with _INTERRUPTS.guard():
-        result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps,
-                     loss_tol=tol ** 2, step_tol=1e-6)
+    result = fit(loss, {param: start}, optimizer=opt, max_steps=max_steps, loss_tol=tol ** 2,
+                 step_tol=1e-6)
     best = min(trace, key=lambda t: t["loss"])
     first = trace[0]
     value = best["value"]
