@@ -133,8 +133,8 @@ def bracket_seepage_force(scene, params, state, *, until, seeped, start_load: fl
 
 def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3,
                            points: int = 15, max_steps: int = 400_000, chunk_steps: int = 2000,
-                           progress: Optional[Callable[[str], None]] = None
-                           ) -> SeepageMeasurement:
+                           progress: Optional[Callable[[str], None]] = None,
+                           rest_length: Optional[float] = None) -> SeepageMeasurement:
     """Measure the seepage force of the three-particle scene by simulation (see module doc).
 
     Inputs in any consistent units (e.g. µm and nN/µm^2, or SI); the simulation runs in units of
@@ -143,6 +143,9 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
     ``rtol``: relative width of the final bracket (the equilibrium test uses ``rtol / 10``);
     ``points``: loads per multisection round; ``max_steps``: per hold. Raises ``ValueError`` for
     bad input and :class:`SimulationError` if a hold neither settles nor seeps in ``max_steps``.
+    ``rest_length``: the spring's rest length ``L0 >= 2 rm`` (default ``2 rm``): the open gap of
+    docs/theory.md §6 (:func:`jaxseep.dem.three_particle`); ``a_mm`` is then measured from
+    ``L0/2``.
     """
     import time
 
@@ -155,7 +158,8 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
     # nondimensional inside (lengths in rm, forces in kmm rm^2), dimensional outside
     kmp, kmm, rm, rp = float(kmp), float(kmm), float(rm), float(rp)
     f_unit = kmm * rm * rm
-    scene, params, state = three_particle(kmp / kmm, 1.0, 1.0, rp / rm, law)
+    l0 = None if rest_length is None else float(rest_length) / rm
+    scene, params, state = three_particle(kmp / kmm, 1.0, 1.0, rp / rm, law, rest_length=l0)
     start = 1e-3 * min(kmp / kmm, 1.0) * min(1.0, rp / rm) ** 2
     lo, hi, held_state, steps, holds = bracket_seepage_force(
         scene, params, state, until=HeldOrSeeped(rtol=rtol / 10.0),
@@ -163,6 +167,8 @@ def three_particle_seepage(kmp, kmm, rm, rp, law="linear", *, rtol: float = 1e-3
         start_load=start, rtol=rtol, points=points, max_steps=max_steps,
         chunk_steps=chunk_steps, progress=progress, force_unit=f_unit, name="three-particle")
     Y, a_mp, a_mm = _geometry(held_state, 1.0, rp / rm)
+    if l0 is not None:
+        a_mm = a_mm + 1.0 - 0.5 * l0
     return SeepageMeasurement(force=0.5 * (lo + hi) * f_unit, force_held=lo * f_unit,
                               force_seeped=hi * f_unit, y=Y * rm, a_mp=a_mp * rm,
                               a_mm=a_mm * rm, steps=steps, holds=holds,
