@@ -32,6 +32,7 @@ from jaxseep.cell._detect3d import (inside_mesh, membrane_triangles, nearest_tri
 from jaxseep.cell._mesh import ICOSPHERE_COUNTS, SphereMesh, icosphere, icosphere_subdivisions
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, LoopState, Observer, PlateForce,
                                 concat_records, interval_scan, loop_start, run_intervals)
+from jaxseep.cell._gap_margin import GapMargin, gap_margin, gap_pretension, ring_tensions
 from jaxseep.cell._measure import contact_load, measure
 from jaxseep.cell._proxies import (Capacities, GradResult, MeanGradResult,
                                    ProxyConfig, ProxyResult, ProxySetup, SeepageProxies,
@@ -67,4 +68,5 @@ __all__ = [
     "STATE_PARAMS", "proxy_setup", "run_proxies", "eps_proxy", "eps_proxy_grad",
     "eps_proxy_grad_mean", "run_ensemble", "ensemble_static", "apply_theta", "theta_values",
     "seepage_indicator", "margin_ratio", "leak_proxy", "probe_max_seepage",
+    "GapMargin", "gap_margin", "gap_pretension", "ring_tensions",
 ]
