@@ -142,7 +142,10 @@ def _initial_state_like(cfg):
 def save_checkpoint(path, *, meta, scene, state, nbrs, params, done, count, records,
                     relax_steps) -> Path:
     """Save a compression in progress (after a compiled chunk): everything needed to continue
-    it exactly."""
+    it exactly, atomically (:func:`jaxseep.dem.io.save_npz`: a killed run leaves the previous
+    checkpoint whole; its temporaries are removed by the next write). The folder is created
+    if missing."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     spec = dataclasses.asdict(scene.neighbors)
     arrays = {}
     arrays.update(flatten_tree("state", state))

@@ -12,7 +12,9 @@ Two modes, exactly one of them per call:
 
 from __future__ import annotations
 
-from jaxseep.cli._common import positive_float, print_json
+import math
+
+from jaxseep.cli._common import init_message, positive_float, print_json, report
 
 
 def _calibrate(args) -> int:
@@ -46,7 +48,7 @@ def _calibrate(args) -> int:
         "wall_time_s": result.wall_time_s,
     }
     if args.json:
-        print_json(out)
+        print_json(report("calibrate", args, out, converged=result.converged))
     else:
         print(f"{args.param} = {value:.10g} gives max Fseep = {force:.10g} "
               f"(target {args.target_force:.10g}, {result.steps} L-BFGS steps, {result.wall_time_s:.1f} s)")
@@ -63,7 +65,15 @@ def _calibrate_eps(args) -> int:
         raise ValueError(f"--target-eps must lie in (0, 0.95), got {args.target_eps}")
     if args.seed < 0:
         raise ValueError(f"--seed must be non-negative, got {args.seed}")
+    if args.window < 1:
+        raise ValueError(f"--window must be a positive number of chunks, got {args.window}")
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be a positive integer, got {args.max_steps}")
     config = CellConfig.small() if args.small else CellConfig()
+    if args.kmp_ratio is not None and not math.isfinite(args.kmp_ratio * config.kmm):
+        raise ValueError(f"--kmp-ratio: kmp = {args.kmp_ratio:.3g} x kmm is not representable "
+                         "in float64")
+    init_message([args.seed], config)
     cell = load_cell(args.seed, config)
     kw = {"plate_speed": args.plate_speed}
     if args.dt is not None:
@@ -74,7 +84,7 @@ def _calibrate_eps(args) -> int:
                units={"kmp": "nN/um^2", "kmm": "nN/um^2"}[args.param],
                plate_speed=args.plate_speed)
     if args.json:
-        print_json(out)
+        print_json(report("calibrate", args, out, units="cell"))
         return 0
     exact = "none up to eps_max" if r.eps_star is None else f"{r.eps_star:.4f}"
     print(f"{r.param} = {r.value:.6g} nN/µm^2 (kmp/kmm = {r.kmp_ratio:.5g}): event-time proxy "

@@ -1,8 +1,9 @@
-"""``jaxseep cell``: the paper's cell under unconfined compression (docs/theory.md §2).
+"""``jaxseep cell``: the paper's cell under unconfined compression (docs/theory.md §2), and
+``jaxseep cell init``: initialise (or fetch) the cell of a seed and save it.
 
-Two actions, one parser: ``jaxseep cell [options]`` compresses (the default action) and
-``jaxseep cell init --seed S --out FILE`` regenerates an initialised cell. ``init`` is a nested
-sub-command (argparse sub-parsers, not required), so the compression needs no verb of its own.
+Two subcommands with their own parsers: ``jaxseep cell [options]`` compresses and ``jaxseep cell
+init --seed S --out FILE`` initialises; :func:`jaxseep.cli.main` routes ``cell init`` to the
+second (registered as ``"cell init"``), so the compression needs no verb of its own.
 
 Units everywhere (text and ``--json``): µm, s, nN; stiffnesses ``kmp``, ``kmm`` in nN/µm^2
 (1 nN/µm^2 = 1e3 N/m^2).
@@ -15,8 +16,8 @@ import time
 from pathlib import Path
 
 from jaxseep.cli._common import (Progress, check_input_file, check_output_file,
-                                 check_output_folder, enable_compile_cache, positive_float,
-                                 print_json)
+                                 check_output_folder, enable_compile_cache, init_message,
+                                 positive_float, print_json, report)
 
 #: The most seeds one ``jaxseep cell --seeds N`` runs.
 MAX_SEEDS = 4096
@@ -105,6 +106,10 @@ def _compress(args) -> int:
     if args.seeds is not None and args.seeds > MAX_SEEDS:
         raise ValueError(f"--seeds: at most {MAX_SEEDS} seeds in one run (each seed that is not "
                          f"shipped or cached takes minutes to initialise), got {args.seeds}")
+    every = args.frame_every
+    if every < 25 or every % 25:
+        raise ValueError(f"--frame-every: a positive multiple of 25 steps, got {every}")
+    chunking = {"chunk_intervals": every // 25} if args.xyz and every != 2000 else {}
     theta = _theta(args)
     wrt = _ensemble_wrt(args)
     check_output_folder(args.out, "--out")
@@ -120,6 +125,7 @@ def _compress(args) -> int:
         raise ValueError("--checkpoint works with a single --seed")
     if getattr(args, "grad", False) and len(seeds) > 1:
         raise ValueError("--grad works with a single --seed")
+    init_message(seeds, config, cache=not args.no_cache)
     bar = Progress(enabled=not args.quiet)
     results = []
     cells = []
@@ -133,6 +139,7 @@ def _compress(args) -> int:
             res = compress(cell, args.kmp_ratio, law=args.law, plate_speed=args.plate_speed,
                            dt=args.dt, eps_max=args.eps_max, checkpoint=args.checkpoint,
                            resume=args.resume, trajectory=bool(args.xyz and args.out),
+                           **chunking,
                            theta=theta,
                            progress=lambda st, d, t, label=label: bar(label + st, d, t))
             results.append(res)
@@ -177,7 +184,9 @@ def _compress(args) -> int:
         files = _write_outputs(Path(args.out), results, cells, out, xyz=args.xyz)
         out["files"] = files
     if args.json:
-        print_json(out)
+        statuses = {r.status for r in results}
+        print_json(report("cell", args, out, pore=2, units="cell",
+                          status=statuses.pop() if len(statuses) == 1 else "mixed"))
         return 0
     for r in results:
         head = (f"ε* = {r.eps_star:.4f} (particle {r.seeped_particle}, membrane gap "
@@ -208,6 +217,12 @@ def _compress(args) -> int:
 
 
 def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
+    """Write the run's files into ``out``, each atomically (:func:`jaxseep.dem.io.atomic_path`),
+    its ``cell_result.json`` last: the JSON of an earlier run there is removed first, so a
+    folder without ``cell_result.json`` holds an incomplete run. Temporaries left by a killed
+    earlier writer are removed."""
+    import json
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -216,27 +231,25 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
     from jaxseep.plots import cell as plots
 
     out.mkdir(parents=True, exist_ok=True)
+    io.clean_stale_temporaries(out)
+    marker = out / "cell_result.json"
+    marker.unlink(missing_ok=True)
     files = {}
     first = results[0]
     fig = plots.snapshot(first)
     files["snapshot"] = str(out / "cell_snapshot.png")
-    fig.savefig(files["snapshot"], dpi=130)
+    with io.atomic_path(files["snapshot"]) as tmp:
+        fig.savefig(tmp, dpi=130)
     fig = plots.force_curve(results if len(results) <= 8 else results[:8],
                             labels=[f"seed {r.seed}" for r in results[:8]])
     files["force_curve"] = str(out / "cell_force.png")
-    fig.savefig(files["force_curve"], dpi=130)
-    import json
-
-    files["json"] = str(out / "cell_result.json")
-    Path(files["json"]).write_text(json.dumps({k: v for k, v in summary.items()
-                                               if k != "files"}, indent=1))
-    curve = out / "cell_force.csv"
-    with open(curve, "w") as fh:
-        fh.write("seed,eps,plate_force_nN,time_s\n")
-        for r in results:
-            for e, f, t in zip(r.eps, r.plate_force, r.time):
-                fh.write(f"{r.seed},{e:.6g},{f:.6g},{t:.6g}\n")
-    files["force_csv"] = str(curve)
+    with io.atomic_path(files["force_curve"]) as tmp:
+        fig.savefig(tmp, dpi=130)
+    rows = ["seed,eps,plate_force_nN,time_s"]
+    for r in results:
+        rows.extend(f"{r.seed},{e:.6g},{f:.6g},{t:.6g}"
+                    for e, f, t in zip(r.eps, r.plate_force, r.time))
+    files["force_csv"] = str(io.write_atomic(out / "cell_force.csv", "\n".join(rows) + "\n"))
     if xyz:
         import numpy as np
 
@@ -257,6 +270,9 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
                      "y": np.stack([np.asarray(s.pos[1]) for s in frames]),
                      "radius": np.stack([np.asarray(s.radius) for s in frames]),
                      "alive": np.stack([np.asarray(s.alive) for s in frames])})
+    files["json"] = str(marker)
+    io.write_atomic(marker, json.dumps({k: v for k, v in summary.items() if k != "files"},
+                                       indent=1, allow_nan=False))
     return files
 
 
@@ -268,6 +284,7 @@ def _init(args) -> int:
     check_output_file(args.out, "--out")
     enable_compile_cache()
     config = _config(args)
+    init_message([args.seed], config, cache=not args.no_cache)
     bar = Progress(enabled=not args.quiet)
     try:
         if args.no_cache:
@@ -285,10 +302,14 @@ def _init(args) -> int:
         matplotlib.use("Agg")
         from jaxseep.plots import cell as plots
 
-        plots.stages(cell).savefig(args.png, dpi=110)
+        from jaxseep.dem.io import atomic_path
+
+        with atomic_path(args.png) as tmp:
+            plots.stages(cell).savefig(tmp, dpi=110)
         out["png"] = str(args.png)
     if args.json:
-        print_json(out)
+        print_json(report("cell init", args, out, pore=2, units="cell", law=config.law,
+                          status="leaked" if cell.leaked else "ok"))
         return 0
     print(f"cell seed {cell.seed}: D = {cell.diameter:.3f} µm (width {cell.width:.3f} µm), "
           f"{cell.n_membrane} membrane + {cell.n_cytoplasm} cytoplasm particles, "
@@ -314,11 +335,12 @@ def _common(p):
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "cell",
-        help="the paper's cell under compression: ε* at a kmp/kmm (or 'cell init')",
+        help="the paper's cell under compression: ε* at a kmp/kmm ('cell init': initialise one)",
         description="Compress the paper's cell (docs/theory.md §2) between a wall and a descending "
         "plate and report ε*, the compression ratio at the first seepage of a cytoplasm "
-        "particle through the membrane. 'jaxseep cell init --seed S --out FILE' regenerates "
-        "an initialised cell instead. Units: µm, s, nN; kmp and kmm in nN/µm^2.",
+        "particle through the membrane. Units: µm, s, nN; kmp and kmm in nN/µm^2.",
+        epilog="subcommand: 'jaxseep cell init --seed S --out FILE' initialises the cell of a "
+        "seed and saves it ('jaxseep cell init --help').",
     )
     p.add_argument("--kmp-ratio", type=positive_float("kmp-ratio"), default=0.0762,
                    help="kmp/kmm, membrane-cytoplasm over membrane tensile stiffness "
@@ -328,7 +350,8 @@ def register(subparsers) -> None:
     seeds.add_argument("--seeds", type=int, default=None,
                        help="an ensemble of seeds 0..N-1: mean and spread of ε*")
     p.add_argument("--out", default=None,
-                   help="folder for the snapshot PNG, the plate-force curve (PNG, CSV), JSON")
+                   help="folder for the snapshot PNG, the plate-force curve (PNG, CSV) and "
+                   "cell_result.json, written last: a folder without it holds an incomplete run")
     p.add_argument("--xyz", action="store_true",
                    help="with --out: also write the trajectory (initial cell, every compiled "
                    "chunk, the seepage) as extended XYZ (OVITO) and npz")
@@ -366,20 +389,21 @@ def register(subparsers) -> None:
     p.add_argument("--plateau", action="store_true",
                    help="with --ensemble-grad --estimator fd: repeat at half the step and say "
                    "whether the estimate has a plateau")
+    p.add_argument("--frame-every", type=int, default=2000, metavar="STEPS",
+                   help="with --xyz: a frame every STEPS time steps, a multiple of 25 (default "
+                   "2000; the run is compiled in chunks of this length)")
     _common(p)
-    p.set_defaults(func=_compress)
-    sub = p.add_subparsers(dest="cell_action", metavar="[init]",
-                           title="optional action (default: compress)")
-    sub.required = False
-    q = sub.add_parser("init", help="regenerate an initialised cell and save it (npz)",
-                       description="Initialise the cell of a seed (growth, division, "
-                       "adhesion; docs/theory.md §2) and save it as npz; from the cache when it is "
-                       "there (identical bits), else computed.")
+    p.set_defaults(func=_compress, cell_action=None)
+    q = subparsers.add_parser(  # no help=: 'jaxseep --help' lists 'cell'; 'cell --help' says init
+        "cell init",
+        description="Initialise the cell of a seed (growth, division, adhesion; docs/cell.md) "
+        "and save it (npz); from the package data or the cache when it is there (identical "
+        "bits), else computed (a message says how long that takes) and cached.")
     q.add_argument("--seed", type=int, default=0, help="packing seed (default 0)")
     q.add_argument("--out", required=True, help="npz file to write")
     q.add_argument("--png", default=None, help="also draw the initialisation stages here")
     _common(q)
-    q.set_defaults(func=_init)
+    q.set_defaults(func=_init, cell_action="init")
 
 
 def _grad(cell, args) -> dict:
@@ -393,6 +417,12 @@ def _grad(cell, args) -> dict:
     g = eps_proxy_grad(setup, ("kmp", "kmm", "rm"), window=window or None)
     out = g.as_dict()
     out["grad_window"] = window or None
+    # the first compression chunk differentiated (None: the whole run, relaxation included)
+    cut = out["grad_values"].pop("cut", -1)
+    out["grad_window_first_chunk"] = cut if cut >= 0 else None
+    for value, derivs in (("eps_proxy", "d_eps_proxy"), ("eps_margin", "d_eps_margin")):
+        if out[value] is None:  # no crossing up to eps_max: no value, so no derivative
+            out[derivs] = {k: None for k in out[derivs]}
     out["grad_units"] = {"kmp": "1/(nN/um^2)", "kmm": "1/(nN/um^2)", "rm": "1/um"}
     return out
 
