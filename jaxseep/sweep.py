@@ -98,6 +98,65 @@ class SweepResult:
             out["n_seeped_before"] = before.sum(axis=axis)
         return out
 
+    def to_table(self, units: Optional[str] = None) -> Dict[str, np.ndarray]:
+        """The sweep as a tidy table: one row per grid point (C order of the axes), one column
+        per input and output, named with its unit (``kmp_N_per_m2``, ``rm_m``, ``force_N``;
+        dimensionless names bare: ``cos_beta``, ``eps_star``, ``kmp_ratio``). Flags become 0/1,
+        NaN marks a missing value (e.g. ``eps_star`` of a run that held).
+
+        Analytic sweeps (:func:`sweep_max_seepage`) list all four parameters on every row, the
+        fixed ones repeated; the theory holds in any consistent units, and ``units`` names the
+        ones the inputs were given in: ``"SI"`` (default: N, m) or ``"um_nN"`` (nN, µm). A DEM
+        sweep (:func:`sweep_cell`) is in µm, s, nN: ``seed``, ``kmp_ratio``, its values and the
+        protocol (``plate_speed_um_per_s``, ``dt_s``, ``eps_max``); ``units`` must be None or
+        ``"um_nN"``. ``ValueError`` naming ``units`` otherwise."""
+        system = "um_nN" if self.is_cell_sweep else (units or "SI")
+        if system not in _TABLE_UNITS or (self.is_cell_sweep and units not in (None, "um_nN")):
+            allowed = "'um_nN'" if self.is_cell_sweep else "'SI' or 'um_nN'"
+            raise ValueError(f"units: expected {allowed}, got {units!r}")
+        tokens = _TABLE_UNITS[system]
+        shape = tuple(np.size(v) for v in self.axes.values())
+        grids = np.meshgrid(*(np.asarray(v) for v in self.axes.values()), indexing="ij")
+        columns = {}
+
+        def put(name, data):
+            dim = _COLUMN_DIMS.get(name)
+            data = np.asarray(data)
+            if data.dtype.kind == "b":
+                data = data.astype(int)
+            columns[f"{name}_{tokens[dim]}" if dim else name] = np.broadcast_to(
+                data, shape).ravel()
+
+        if self.is_cell_sweep:
+            for name, grid in zip(self.axes, grids):
+                put(name, grid)
+        else:
+            for name in Params._fields:
+                put(name, grids[list(self.axes).index(name)] if name in self.axes
+                    else self.fixed[name])
+        for name, data in self.values.items():
+            put(name, data)
+        for name in ("plate_speed", "dt", "eps_max"):
+            if name in self.fixed:
+                put(name, float(self.fixed[name]))
+        return columns
+
+    def write_csv(self, path, units: Optional[str] = None):
+        """Write :meth:`to_table` as CSV (a header line of column names, then one line per
+        point; floats in their shortest round-trip form, ``nan`` where missing) that
+        ``numpy.genfromtxt(path, names=True, delimiter=",")`` reads back; the file is
+        replaced atomically (a temporary file renamed over it). Returns the
+        :class:`pathlib.Path` written."""
+        from jaxseep.dem.io import write_atomic
+
+        table = self.to_table(units)
+        cols = list(table.values())
+        lines = [",".join(table)]
+        for row in zip(*cols):
+            lines.append(",".join(repr(int(v)) if isinstance(v, (np.integer, int)) else
+                                  repr(float(v)) for v in row))
+        return write_atomic(path, "\n".join(lines) + "\n")
+
     def plot(self, output: Optional[str] = None, ax=None, *, paper=None, **kwargs):
         """A line (one axis) or a log–log colour map (two axes) of ``values[output]``; for a DEM
         sweep (:func:`sweep_cell`), ``ε*`` against ``kmp/kmm``: each seed, the ensemble mean ±
@@ -108,6 +167,17 @@ class SweepResult:
         from jaxseep.plots.sweep import sweep_figure
 
         return sweep_figure(self, output, ax=ax, paper=paper, **kwargs)
+
+
+#: Dimension of each table column, by the name of its parameter or output (None: dimensionless
+#: or a count), and the header token of each dimension per unit system.
+_COLUMN_DIMS = {"kmp": "stiffness", "kmm": "stiffness", "rm": "length", "rp": "length",
+                "y": "length", "a_mp": "length", "a_mm": "length", "force": "force",
+                "f_mp": "force", "f_resist": "force", "plate_speed": "velocity", "dt": "time"}
+_TABLE_UNITS = {"SI": {"stiffness": "N_per_m2", "length": "m", "force": "N", "time": "s",
+                       "velocity": "m_per_s"},
+                "um_nN": {"stiffness": "nN_per_um2", "length": "um", "force": "nN",
+                          "time": "s", "velocity": "um_per_s"}}
 
 
 def _nan_to_none(obj):

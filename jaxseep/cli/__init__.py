@@ -46,9 +46,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Two-word subcommands, registered under their full name (``jaxseep cell init``).
+_NESTED = {("cell", "init")}
+
+
+def _route(argv):
+    """``["cell", "init", ...]`` -> ``["cell init", ...]``: the parser registered as
+    ``"cell init"`` has its own options, help and errors."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if tuple(argv[:2]) in _NESTED:
+        argv = [" ".join(argv[:2]), *argv[2:]]
+    return argv
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_route(argv))
     import jax
 
     jax.config.update("jax_enable_x64", True)

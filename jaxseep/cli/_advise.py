@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from jaxseep.cli._common import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json, report
 
 LEVERS = ("kmp", "kmm", "rm", "rp")
 
@@ -64,7 +64,7 @@ def _advise(args) -> int:
                          "(max Fseep = 0): there is no force to raise")
     ranking = sorted(LEVERS, key=lambda n: -float(getattr(advice.step_gain, n)))
     if args.json:
-        print_json({
+        print_json(report("advise", args, {
             "law": args.law,
             "pore": pore,
             "force": float(advice.force),
@@ -75,7 +75,7 @@ def _advise(args) -> int:
             "max_gain": {n: _finite_or_none(getattr(advice.max_gain, n)) for n in LEVERS},
             "best_rm": _finite_or_none(advice.best_rm),
             "ranking": ranking,
-        })
+        }, converged=True))
         return 0
     where = "" if pore == 2 else f", pore of {pore} membrane particles"
     print(f"max Fseep = {float(advice.force):.4g} ({args.law} contact law{where}, "

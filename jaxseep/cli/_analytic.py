@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from jaxseep.cli._common import pore_count, positive_float, print_json
+from jaxseep.cli._common import pore_count, positive_float, print_json, report
 
 _KEYS = ("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta")
-_UNITS = {"force": "force", "f_mp": "force", "f_resist": "force", "y": "length",
-          "a_mp": "length", "a_mm": "length", "cos_beta": ""}
 
 
 def add_params_arguments(parser, *, required: bool = True, json_flag: bool = True) -> None:
@@ -43,7 +41,9 @@ def _max_force(args) -> int:
         raise ValueError("the solver did not converge for these parameters")
     values = {key: float(getattr(result, key)) for key in _KEYS}
     if args.json:
-        print_json(values)
+        status = "no_contact" if values["force"] == 0.0 else "ok"
+        print_json(report("max-force", args, values, status=status,
+                          converged=bool(result.converged)))
         return 0
     where = "" if args.pore == 2 else f", pore of {args.pore} membrane particles"
     print(f"maximum seepage force ({args.law} contact law{where}), in the units of the inputs:")

@@ -11,9 +11,12 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Optional
 
-__all__ = ["Parser", "positive_float", "print_json", "Progress", "enable_compile_cache",
-           "pore_count", "check_output_folder", "check_output_file", "check_input_file"]
+__all__ = ["Parser", "positive_float", "print_json", "report", "SCHEMA_VERSION", "ENVELOPE",
+           "check_report", "Progress", "enable_compile_cache", "pore_count", "check_output_folder",
+           "check_output_file", "check_input_file", "missing_cells", "init_message",
+           "compact_seeds"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -39,6 +42,196 @@ def positive_float(name: str):
 
 def print_json(obj) -> None:
     print(json.dumps(obj, allow_nan=False))
+
+
+# ---------------------------------------------------------------------------------------------
+# The one JSON schema of every ``--json`` (docs/cli.md)
+
+#: Version of the envelope; bumped when a key changes meaning or disappears.
+SCHEMA_VERSION = 1
+
+#: The envelope's keys, in this order at the top of every ``--json`` object; every other
+#: top-level key is an output, and ``outputs`` lists them.
+ENVELOPE = ("schema", "command", "status", "converged", "law", "pore", "inputs", "units",
+            "outputs")
+
+#: Options that steer the CLI, not the computation: left out of ``inputs``.
+_NOT_INPUTS = {"func", "command", "json", "quiet", "cell_action"}
+
+#: The dimension of every numeric key, by name (inputs and outputs share names and units).
+_DIMS = {
+    **dict.fromkeys(("kmp", "kmm", "k_membrane", "k_cytoplasm", "k_wall"), "stiffness"),
+    **dict.fromkeys(("rm", "rp", "bond_rest", "y", "a_mp", "a_mm", "best_rm", "diameter",
+                     "diameter_all", "width", "wall_y", "plate_y0", "adhesion_cutoff",
+                     "mean_cc_overlap"),
+                    "length"),
+    **dict.fromkeys(("force", "f_mp", "f_resist", "target_force", "dem_force",
+                     "analytic_force", "dem_force_held", "dem_force_seeped", "max_plate_force",
+                     "membrane_tension", "min_bond_force", "load0"), "force"),
+    **dict.fromkeys(("dt", "seep_time_s", "wall_time_s", "grad_wall_time_s", "total_seconds",
+                     "seconds", "verify_time_s"), "time"),
+    **dict.fromkeys(("plate_speed", "growth_rate"), "velocity"),
+    **dict.fromkeys(("dashpot", "drag"), "damping"),
+    "density": "density", "adhesion_k": "force/length", "cytoplasm_pressure": "force/length",
+    "load_rate": "force/time", "direction": "1", "dpi": "1/inch", "step": "percent", "step_percent": "percent",
+    **dict.fromkeys(("cos_beta", "relative_error", "kmp_ratio", "rtol", "tol", "grad_step",
+                     "target_eps", "eps_max", "elasticity", "step_gain", "max_gain", "loss",
+                     "history"), "1"),
+}
+
+#: Dimensions as unit strings. Analytic subcommands compute in the units of their inputs
+#: (docs/cli.md: "length" is the unit of --rm/--rp, "force/length^2" that of --kmp/--kmm,
+#: "force" = force/length^2 x length^2); the cell in µm, s, nN.
+_SYSTEMS = {
+    "inputs": {"stiffness": "force/length^2", "length": "length", "force": "force",
+               "time": "s", "velocity": "length/s", "force/length": "force/length",
+               "1": "1", "1/inch": "1/inch", "percent": "percent"},
+    "cell": {"stiffness": "nN/um^2", "length": "um", "force": "nN", "time": "s",
+             "velocity": "um/s", "damping": "nN s/um", "density": "nN s^2/um^3",
+             "force/length": "nN/um", "force/time": "nN/s", "1": "1", "1/inch": "1/inch",
+             "percent": "percent"},
+}
+
+
+def _dim(key: str):
+    if key in _DIMS:
+        return _DIMS[key]
+    key = key.removeprefix("dem_").removeprefix("analytic_")  # three-particle: both sides
+    if key in _DIMS:
+        return _DIMS[key]
+    if key.startswith(("eps", "d_eps")) or key.endswith(("_ratio", "_gain")):
+        return "1"  # ε is plate travel / initial height; its derivatives are keyed below
+    if key.endswith("_time_s") or key.endswith("_seconds"):
+        return "time"
+    return None
+
+
+def _numeric(value) -> bool:
+    """A number, a missing number (None), or a (nested) list of them."""
+    if isinstance(value, (list, tuple)):
+        return all(_numeric(v) for v in value)
+    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+
+def _unit_of(key: str, value, system: dict):
+    """The unit (a string, or a dict mirroring a dict ``value``) of ``key``; None: not numeric
+    (strings, flags, counts, indices) or unknown."""
+    if isinstance(value, dict):
+        own = _dim(key)
+        if key.startswith("d_"):  # derivatives, keyed by the parameter
+            sub = {k: _inverse(_unit_of(k, v, system)) for k, v in value.items()}
+        elif key == "ensemble":  # statistics of ε* (dimensionless); n*: counts
+            sub = {k: "1" for k in value if not k.startswith("n")}
+        elif own is not None:  # one quantity per parameter (elasticities, timings)
+            sub = {k: system.get(own, own) for k, v in value.items() if _numeric(v)}
+        else:
+            sub = {k: _unit_of(k, v, system) for k, v in value.items()}
+        sub = {k: v for k, v in sub.items() if v is not None}
+        return sub or None
+    if not _numeric(value):
+        return None
+    dim = _dim(key)
+    return None if dim is None else system.get(dim, dim)
+
+
+def _inverse(unit):
+    if unit is None:
+        return None
+    return "1" if unit == "1" else f"1/({unit})" if "/" in unit or " " in unit else f"1/{unit}"
+
+
+def _plain(value):
+    """JSON-ready: numpy scalars and arrays to Python, non-finite floats to None."""
+    if hasattr(value, "tolist"):
+        value = value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def report(command: str, args, outputs: dict, *, status=None, converged=None, law=None,
+           pore=None, units: str = "inputs") -> dict:
+    """The ``--json`` object of ``command``: the envelope of :data:`ENVELOPE` followed by
+    ``outputs`` (docs/cli.md). ``inputs`` are the parsed options (defaults filled in),
+    ``units`` maps every numeric input and output key to its unit (``units``: ``"inputs"``
+    for the analytic subcommands, ``"cell"`` for µm, s, nN). An output named like an envelope
+    key (``status``, ``converged``, ``law``, ``pore``) supplies that key; an output ``units``
+    that is a string is the unit of ``value`` (``calibrate``)."""
+    outputs = dict(outputs)
+    system = _SYSTEMS[units]
+    env = {"status": status, "converged": converged, "law": law, "pore": pore}
+    for key in env:
+        if key in outputs:
+            given = outputs.pop(key)
+            env[key] = given if env[key] is None else env[key]
+    value_unit = outputs.pop("units", None)
+    inputs = {k: _plain(v) for k, v in sorted(vars(args).items()) if k not in _NOT_INPUTS}
+    if env["law"] is None:
+        env["law"] = inputs.get("law")
+    if env["pore"] is None:
+        env["pore"] = inputs.get("pore")
+    outputs = {k: _plain(v) for k, v in outputs.items()}
+    unit_map = {}
+    for source in (inputs, outputs):
+        for k, v in source.items():
+            u = _unit_of(k, v, system)
+            if u is not None:
+                unit_map[k] = u
+    if isinstance(value_unit, str) and "value" in outputs:
+        unit_map["value"] = unit_map["initial_value"] = value_unit
+    if "param" in outputs and "value" in outputs and "value" not in unit_map:
+        unit_map["value"] = unit_map["initial_value"] = system[_DIMS[outputs["param"]]]
+    name = command.replace(" ", "-")
+    return {"schema": f"jaxseep/{name}/{SCHEMA_VERSION}", "command": command,
+            "status": env["status"] or "ok", "converged": _plain(env["converged"]),
+            "law": env["law"], "pore": env["pore"], "inputs": inputs, "units": unit_map,
+            "outputs": list(outputs), **outputs}
+
+
+def _floats(value) -> bool:
+    if isinstance(value, (list, tuple)):
+        return any(_floats(v) for v in value)
+    return isinstance(value, float)
+
+
+def check_report(obj: dict, command: Optional[str] = None) -> dict:
+    """Check a parsed ``--json`` object against the schema of docs/cli.md (``ValueError``
+    naming the first violation): the envelope first and in order, ``outputs`` naming exactly
+    the other keys, and a unit in ``units`` for every number (float) of ``inputs`` and of the
+    outputs (one level into objects). Returns ``obj``."""
+
+    def need(ok, what):
+        if not ok:
+            raise ValueError(f"{obj.get('schema', '?')}: {what}")
+
+    need(isinstance(obj, dict) and tuple(obj)[:len(ENVELOPE)] == ENVELOPE,
+         f"the envelope {ENVELOPE} must come first, in order")
+    cmd = obj["command"] if command is None else command
+    need(obj["command"] == cmd, f"command {obj['command']!r} is not {cmd!r}")
+    need(obj["schema"] == f"jaxseep/{cmd.replace(' ', '-')}/{SCHEMA_VERSION}", "schema name")
+    need(isinstance(obj["status"], str) and obj["status"], "status: a non-empty string")
+    need(obj["converged"] in (True, False, None), "converged: true, false or null")
+    need(obj["law"] in ("linear", "hertz", None), "law: 'linear', 'hertz' or null")
+    need(obj["pore"] is None or (isinstance(obj["pore"], int) and obj["pore"] >= 2),
+         "pore: an integer >= 2 or null")
+    names = obj["outputs"]
+    need(len(names) == len(set(names)) and set(obj) == set(ENVELOPE) | set(names),
+         "outputs must name every key after the envelope, once")
+    units = obj["units"]
+    for source in (obj["inputs"], {k: obj[k] for k in names}):
+        for key, value in source.items():
+            if isinstance(value, dict):
+                for sub, v in value.items():
+                    need(not _floats(v) or sub in (units.get(key) or {}),
+                         f"no unit for {key}.{sub}")
+            else:
+                need(not _floats(value) or isinstance(units.get(key), str),
+                     f"no unit for {key}")
+    return obj
 
 
 class Progress:
@@ -129,6 +322,59 @@ def enable_compile_cache():
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     except (OSError, AttributeError):
         pass
+
+
+def compact_seeds(seeds) -> str:
+    """``[0, 1, 2, 5]`` -> ``"0-2,5"``."""
+    out, run = [], []
+    for s in sorted(seeds):
+        if run and s == run[-1] + 1:
+            run.append(s)
+            continue
+        if run:
+            out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
+        run = [s]
+    if run:
+        out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
+    return ",".join(out)
+
+
+def missing_cells(seeds, config, cache: bool = True) -> list:
+    """Seeds whose initialised cell of ``config`` is neither shipped (package data) nor in the
+    cache (all of them with ``cache=False``): :func:`jaxseep.cell.load_cell` computes those."""
+    from jaxseep.cell import cache_dir, cache_name, data_dir
+
+    if not cache:
+        return list(seeds)
+    folders = (data_dir(), cache_dir() / "cells")
+    return [s for s in seeds if not any((f / cache_name(config, s)).exists() for f in folders)]
+
+
+def init_message(seeds, config, cache: bool = True, stream=None) -> list:
+    """Say on stderr, before the wait, that the cells of ``seeds`` that are neither shipped
+    nor cached will be initialised first (how many, how many steps, about how long), the one
+    message of ``cell``, ``sweep --dem`` and ``calibrate --target-eps``. Returns those seeds."""
+    from jaxseep.cell import DEFAULT_SEEDS, CellConfig, cache_dir
+
+    missing = missing_cells(seeds, config, cache)
+    if not missing:
+        return missing
+    default = config.digest() == CellConfig().digest()
+    steps = (config.growth_time + config.relax_time + config.settle_time) / config.dt
+    particles = config.n_membrane + 2 * config.n_cytoplasm  # the cytoplasm divides once
+    each = "10-30 s" if particles > 500 else "a few seconds"
+    where = (f"shipped: seeds {compact_seeds(DEFAULT_SEEDS)}" if default else
+             "none shipped for this recipe")
+    n = len(missing)
+    text = (f"jaxseep: initialising {n} cell{'s' if n > 1 else ''} first (seed"
+            f"{'s' if n > 1 else ''} {compact_seeds(missing)}; {where}"
+            + (f"; not in the cache {cache_dir() / 'cells'}" if cache else "; --no-cache")
+            + f"): growth, division and adhesion, about {steps:,.0f} steps of {particles} "
+            f"particles each, about {each} per cell on an idle CPU core (longer on a busy "
+            f"machine or with a first-run compilation)"
+            + ("; cached for later runs" if cache else ""))
+    print(text, file=stream or sys.stderr, flush=True)
+    return missing
 
 
 def pore_count(text: str) -> int:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from jaxseep.cli._common import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json, report
 
 
 def _three_particle(args) -> int:
@@ -35,7 +35,8 @@ def _three_particle(args) -> int:
         "wall_time_s": m.wall_time_s,
     }
     if args.json:
-        print_json(out)
+        print_json(report("three-particle", args, out, pore=2,
+                          converged=m.force_seeped - m.force_held <= args.rtol * m.force_seeped))
         return 0
     print(f"three-particle seepage force ({args.law} contact law), in the units of the inputs:")
     print(f"  DEM       = {m.force:.8g}   (held at {m.force_held:.8g}, seeped at "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from jaxseep.cli._common import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json, report
 
 # kept here (not imported from jaxseep.plots) so that parsing never imports matplotlib
 _FIGURE_NUMBERS = (3, 4, 5, 6, 7, 8, 9)
@@ -39,9 +39,10 @@ def _figures(args) -> int:
     written = save_figures(args.out, only=only, fmt=args.format, dpi=args.dpi, palette=args.palette)
     total = time.perf_counter() - start
     if args.json:
-        print_json({"files": [p for _, p, _ in written],
-                    "seconds": {f"fig{n}": round(t, 3) for n, _, t in written},
-                    "total_seconds": round(total, 3)})
+        print_json(report("figures", args, {
+            "files": [p for _, p, _ in written],
+            "seconds": {f"fig{n}": round(t, 3) for n, _, t in written},
+            "total_seconds": round(total, 3)}))
         return 0
     for n, path, seconds in written:
         print(f"fig{n}: {path}  ({seconds:.1f} s)")

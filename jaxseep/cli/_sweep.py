@@ -18,10 +18,10 @@ import math
 
 import numpy as np
 
-from jaxseep.cli._common import positive_float, print_json
+from jaxseep.cli._common import positive_float, print_json, report
 
 #: options (argparse ``dest``) of each mode; ``--law``, ``--out``, ``--json`` are shared
-_ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output")
+_ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output", "units")
 _DEM_ONLY = ("kmp_ratio", "seeds", "seed", "small", "plate_speed", "eps_max", "dt",
              "init_missing", "quiet")
 
@@ -159,29 +159,60 @@ def _check_modes(args) -> None:
                 raise ValueError(f"{_flag(dest)}: an option of the DEM sweep; add --dem")
 
 
-def _check_out(path) -> None:
-    """Refuse a plot path that cannot be written, before the (possibly long) run."""
+def _check_out(path, option="--out", table_only=False) -> None:
+    """Refuse an output path that cannot be written, before the (possibly long) run: a plot
+    (.png, .pdf, .svg, ...) or, for ``--out``, a table (.csv)."""
     if not path:
         return
     from pathlib import Path
 
-    from matplotlib.figure import Figure
+    from jaxseep.cli._common import check_output_file
 
     p = Path(path)
-    kinds = Figure().canvas.get_supported_filetypes()
-    if p.suffix.lower().lstrip(".") not in kinds:
-        raise ValueError(f"--out: unknown plot format {p.suffix or '(none)'!r}; use .png, .pdf, .svg, ...")
+    suffix = p.suffix.lower().lstrip(".")
+    if table_only and suffix != "csv":
+        raise ValueError(f"{option}: a table is written as .csv, got {p.suffix or '(none)'!r}")
+    if suffix != "csv":
+        from matplotlib.figure import Figure
+
+        if suffix not in Figure().canvas.get_supported_filetypes():
+            raise ValueError(f"{option}: unknown format {p.suffix or '(none)'!r}; use .csv (a "
+                             "table) or a plot: .png, .pdf, .svg, ...")
     if not p.parent.is_dir():
-        raise ValueError(f"--out: folder {str(p.parent)!r} does not exist")
+        raise ValueError(f"{option}: folder {str(p.parent)!r} does not exist")
+    check_output_file(p, option)
 
 
-def _save(fig, path) -> None:
-    fig.savefig(path, dpi=130)
+def _is_table(path) -> bool:
+    return bool(path) and str(path).lower().endswith(".csv")
+
+
+def _write_files(args, result, output) -> dict:
+    """The ``--out`` plot or table and the ``--table`` CSV; returns ``{kind: path}``."""
+    files = {}
+    tables = [args.table] if args.table else []
+    if _is_table(args.out):
+        tables.append(args.out)
+    elif args.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from jaxseep.dem.io import atomic_path
+
+        fig = result.plot(output)
+        with atomic_path(args.out) as tmp:
+            fig.savefig(tmp, format=str(args.out).rsplit(".", 1)[-1], dpi=args.dpi)
+        files["plot"] = str(args.out)
+    units = None if args.dem else getattr(args, "units", None)
+    for path in tables:
+        files["table"] = str(result.write_csv(path, units=units))
+    return files
 
 
 def _sweep(args) -> int:
     _check_modes(args)
     _check_out(args.out)
+    _check_out(args.table, "--table", table_only=True)
     return _sweep_dem(args) if args.dem else _sweep_analytic(args)
 
 
@@ -201,56 +232,34 @@ def _sweep_analytic(args) -> int:
                          "points per axis")
     if n_axes == 0:
         raise ValueError("give at least one parameter as a range START:STOP:NUM (e.g. --kmp 1e3:1e7:50)")
-    if args.out and n_axes > 2:
-        raise ValueError("--out: a plot needs one or two swept parameters")
+    if args.out and not _is_table(args.out) and n_axes > 2:
+        raise ValueError("--out: a plot needs one or two swept parameters (a .csv table takes "
+                         "any number)")
     output = args.output or "force"
     outputs = tuple(dict.fromkeys([output, "converged"]))
     result = sweep_max_seepage(**grid, law=args.law or "linear", pore=args.pore or 2, outputs=outputs)
-    if args.out:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        fig = result.plot(output)
-        fig.savefig(args.out, dpi=110)
+    files = _write_files(args, result, output)
     if args.json:
-        print_json(result.to_json())
+        out = result.to_json()
+        if files:
+            out["files"] = files
+        conv = bool(np.all(result["converged"]))
+        print_json(report("sweep", args, out, law=args.law or "linear", pore=args.pore or 2,
+                          converged=conv, status="ok" if conv else "partial"))
     else:
         data = np.asarray(result[output], dtype=float)
         shape = "x".join(str(n) for n in data.shape)
         print(f"{output} over a {shape} grid ({', '.join(result.axes)}) on {result.devices} device(s):")
         print(f"  min {np.nanmin(data):.6g}   max {np.nanmax(data):.6g}   "
               f"converged {int(result['converged'].sum())}/{result['converged'].size}")
-        if args.out:
-            print(f"  plot: {args.out}")
+        for kind, path in files.items():
+            print(f"  {kind}: {path}")
     return 0
 
 
-def _missing_cells(seeds, config) -> list:
-    """Seeds whose initialised cell is neither shipped (``jaxseep/data``) nor in the cache."""
-    from jaxseep.cell import cache_dir, cache_name, data_dir
-
-    folders = (data_dir(), cache_dir() / "cells")
-    return [s for s in seeds if not any((f / cache_name(config, s)).exists() for f in folders)]
-
-
-def _compact(seeds) -> str:
-    """``[0, 1, 2, 5]`` -> ``"0-2,5"``."""
-    out, run = [], []
-    for s in sorted(seeds):
-        if run and s == run[-1] + 1:
-            run.append(s)
-            continue
-        if run:
-            out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
-        run = [s]
-    if run:
-        out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
-    return ",".join(out)
-
-
 def _sweep_dem(args) -> int:
-    from jaxseep.cell import DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cache_dir, load_cell
-    from jaxseep.cli._common import Progress, enable_compile_cache
+    from jaxseep.cell import PAPER_TABLE, CellConfig, load_cell
+    from jaxseep.cli._common import Progress, enable_compile_cache, init_message
     from jaxseep.sweep import sweep_cell
 
     if args.eps_max is not None and not args.eps_max < 1:
@@ -261,16 +270,8 @@ def _sweep_dem(args) -> int:
     ratios = np.asarray(sorted(PAPER_TABLE) if args.kmp_ratio is None else args.kmp_ratio, float)
     config = CellConfig.small() if args.small else CellConfig()
     cell_name = "small" if args.small else "default"
-    missing = _missing_cells(seeds, config)
-    if missing and not args.init_missing:
-        shipped = _compact(DEFAULT_SEEDS) if not args.small else "none"
-        flag = "--seed" if args.seed is not None else "--seeds"
-        raise ValueError(
-            f"{flag}: no initialised {cell_name} cell for seed{'s' if len(missing) > 1 else ''} "
-            f"{_compact(missing)} (shipped: "
-            f"{shipped}; cache: {cache_dir() / 'cells'}); add --init-missing to initialise it "
-            f"here (minutes per seed), or run 'jaxseep cell init --seed S --out FILE' first")
     enable_compile_cache()
+    missing = init_message(seeds, config)
     if missing:
         bar = Progress(enabled=not args.quiet)
         try:
@@ -284,24 +285,16 @@ def _sweep_dem(args) -> int:
     result = sweep_cell(seeds, ratios, config=config, **kw)
     stats = result.ensemble("eps_star")
     paper = dict(PAPER_TABLE) if not args.small else None
-    files = {}
-    if args.out:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        _save(result.plot("eps_star"), args.out)
-        files["plot"] = str(args.out)
+    files = _write_files(args, result, "eps_star")
     if args.json:
         out = result.to_json()
         out.update(mode="dem", cell=cell_name, n_members=len(seeds) * ratios.size,
-                   ensemble={k: _json_list(v) for k, v in stats.items()},
-                   units={"eps": "plate travel / initial diameter", "plate_speed": "um/s",
-                          "dt": "s", "kmp_ratio": "kmp/kmm"})
+                   ensemble={k: _json_list(v) for k, v in stats.items()})
         if paper:
             out["paper"] = {"kmp_ratio": sorted(paper), "eps_star": [paper[r] for r in sorted(paper)]}
         if files:
             out["files"] = files
-        print_json(out)
+        print_json(report("sweep", args, out, law=result.fixed["law"], pore=2, units="cell"))
         return 0
     _print_table(result, stats, cell_name, paper)
     for k, v in files.items():
@@ -371,6 +364,9 @@ def register(subparsers) -> None:
         a.add_argument(f"--{name}", type=_value_or_range(name), default=None,
                        help=f"value or range, e.g. {example} (required)")
     a.add_argument("--pore", type=pore_count, default=None, help="membrane particles around the gap (default 2)")
+    a.add_argument("--units", default=None, choices=("SI", "um_nN"),
+                   help="the units the inputs are given in, named in the table's column names "
+                   "(default SI: N, m; um_nN: nN, µm); the theory holds in any consistent units")
     a.add_argument("--output", default=None,
                    choices=("force", "y", "a_mp", "a_mm", "f_mp", "f_resist", "cos_beta"),
                    help="the output to print and plot (default force)")
@@ -392,15 +388,21 @@ def register(subparsers) -> None:
     d.add_argument("--dt", type=positive_float("dt"), default=None,
                    help="time step [s] (default: the cell's, 0.01)")
     d.add_argument("--init-missing", action="store_true",
-                   help="initialise (and cache) the cells of seeds that are neither shipped nor "
-                   "cached, instead of refusing them")
-    d.add_argument("--quiet", action="store_true", help="no progress bar for --init-missing")
+                   help="accepted for old scripts: the cells of seeds that are neither shipped "
+                   "nor cached are always initialised (and cached) first, with a message")
+    d.add_argument("--quiet", action="store_true",
+                   help="no progress bar while cells are initialised")
     c = p.add_argument_group("both modes")
     c.add_argument("--law", default=None, choices=("linear", "hertz"),
                    help="contact law (default: linear; --dem: the cell's, linear)")
-    c.add_argument("--out", help="write a plot (PNG/PDF/SVG): the output over the grid, or (--dem) "
-                   "ε* against kmp/kmm, each seed and the mean ± std, with the paper's table for "
-                   "the default cell")
+    c.add_argument("--out", help="write a table (.csv: one row per point, inputs and outputs, "
+                   "units in the column names; docs/cli.md) or a plot (.png/.pdf/.svg): the "
+                   "output over the grid, or (--dem) ε* against kmp/kmm, each seed and the mean "
+                   "± std, with the paper's table for the default cell")
+    c.add_argument("--table", default=None, metavar="FILE.csv",
+                   help="also write the tidy table (CSV) here, beside an --out plot")
+    c.add_argument("--dpi", type=positive_float("dpi"), default=300.0,
+                   help="resolution of a PNG plot (default 300)")
     c.add_argument("--json", action="store_true",
                    help="print one JSON object: axes, values (--dem: eps_star, eps_proxy, "
                    "eps_margin, seeped_before, steps per seed x ratio), fixed, devices "
