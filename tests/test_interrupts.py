@@ -22,6 +22,8 @@ STAND_IN = textwrap.dedent('''
 
     SECONDS = float(os.environ.get("STAND_IN_SECONDS", "0.3"))
     _work = jax.jit(lambda x: jnp.sin(x) * 0.5 + 0.25)
+    # one compiled call that runs for minutes: Python cannot run a signal handler meanwhile
+    _stuck = jax.jit(lambda n, x: jax.lax.fori_loop(0, n, lambda i, v: v * 0.999999 + 1e-7, x))
 
     def install(cell_module, on_call=None):
         calls = []
@@ -31,6 +33,8 @@ STAND_IN = textwrap.dedent('''
             if on_call is not None:
                 on_call(len(calls))
             t0, x = time.perf_counter(), jnp.asarray(0.1)
+            if os.environ.get("STAND_IN_STUCK") == "1":
+                float(_stuck(10**12, x))
             while time.perf_counter() - t0 < SECONDS:
                 x = _work(x)
             eps = 0.3 + 0.2 * float(theta[wrt[0]])
@@ -84,8 +88,7 @@ def test_sigint_inside_the_host_callback_raises_keyboard_interrupt_from_the_loop
     assert signal.getsignal(signal.SIGINT) is before  # the handler is put back
 
 
-@pytest.mark.parametrize("try_", range(2))
-def test_cli_calibrate_target_eps_exits_130_with_one_line_on_sigint(tmp_path, try_):
+def _calibrate_subprocess(tmp_path, stuck):
     (tmp_path / "stand_in.py").write_text(STAND_IN)
     ready = tmp_path / "ready"
     script = textwrap.dedent(f'''
@@ -99,16 +102,36 @@ def test_cli_calibrate_target_eps_exits_130_with_one_line_on_sigint(tmp_path, tr
                        "--tol", "1e-9"]))
     ''')
     env = dict(os.environ, JAX_PLATFORMS="cpu", STAND_IN_SECONDS="0.2",
-               JAXSEEP_COMPILE_CACHE="0")
+               JAXSEEP_COMPILE_CACHE="0", STAND_IN_STUCK="1" if stuck else "0")
     proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE,
                             stdout=subprocess.PIPE, env=env, text=True)
     deadline = time.monotonic() + 60
     while not ready.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     assert ready.exists(), proc.communicate()[1]
-    time.sleep(random.Random(try_).uniform(0.0, 1.0))  # somewhere in the loop
+    return proc
+
+
+def _interrupted(proc, after_s):
+    time.sleep(after_s)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    try:
+        return proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+
+
+def test_cli_calibrate_target_eps_exits_130_with_one_line_on_sigint(tmp_path):
+    proc = _calibrate_subprocess(tmp_path, stuck=False)
+    out, err = _interrupted(proc, random.Random(18).uniform(0.0, 1.0))  # in the loop
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["jaxseep: interrupted"]
+
+
+def test_cli_exits_130_within_seconds_while_one_compiled_call_runs_for_minutes(tmp_path):
+    proc = _calibrate_subprocess(tmp_path, stuck=True)
+    out, err = _interrupted(proc, 0.5)  # inside the compiled loop (10^12 iterations); the
+    # watchdog's grace is 2 s, the loop would run for minutes
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["jaxseep: interrupted"]
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import math
 
-from jaxseep.cli._common import init_message, positive_float, print_json, report
+from jaxseep.cli._common import (init_message, interrupt_watchdog, positive_float, print_json,
+                                 report)
 
 
 def _calibrate(args) -> int:
@@ -73,13 +74,14 @@ def _calibrate_eps(args) -> int:
     if args.kmp_ratio is not None and not math.isfinite(args.kmp_ratio * config.kmm):
         raise ValueError(f"--kmp-ratio: kmp = {args.kmp_ratio:.3g} x kmm is not representable "
                          "in float64")
-    init_message([args.seed], config)
-    cell = load_cell(args.seed, config)
     kw = {"plate_speed": args.plate_speed}
     if args.dt is not None:
         kw["dt"] = args.dt
-    r = calibrate_eps_star(args.target_eps, args.param, cell=cell, kmp_ratio=args.kmp_ratio,
-                           window=args.window, tol=args.tol, max_steps=args.max_steps, **kw)
+    init_message([args.seed], config)
+    with interrupt_watchdog():  # Ctrl-C: exit 130 within seconds, also in a long compiled call
+        cell = load_cell(args.seed, config)
+        r = calibrate_eps_star(args.target_eps, args.param, cell=cell, kmp_ratio=args.kmp_ratio,
+                               window=args.window, tol=args.tol, max_steps=args.max_steps, **kw)
     out = dict(r.as_dict(), seed=args.seed, small=bool(args.small),
                units={"kmp": "nN/um^2", "kmm": "nN/um^2"}[args.param],
                plate_speed=args.plate_speed)

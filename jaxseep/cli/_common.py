@@ -434,3 +434,66 @@ def check_input_file(path, option: str, what: str) -> None:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{option}: {path} does not exist (expected {what})")
+
+
+class interrupt_watchdog:
+    """``with interrupt_watchdog(): <work>``: Ctrl-C ends the command within ``grace_s``
+    seconds, also while the main thread waits in one long compiled call (Python runs the
+    ``KeyboardInterrupt`` only when that call returns: measured, minutes later during
+    ``calibrate --target-eps``).
+
+    A thread woken by the signal (``signal.set_wakeup_fd``) gives the main thread ``grace_s``
+    to unwind (the usual ``KeyboardInterrupt``: one line, exit 130, from :func:`jaxseep.cli.main`);
+    if the block is still running then, it writes the same line and ends the process with exit
+    130 at once (``os._exit``: files are written atomically, so the last checkpoint is whole).
+    No-op outside the main thread or where the wakeup descriptor is taken."""
+
+    def __init__(self, grace_s: float = 2.0, message: str = "jaxseep: interrupted"):
+        self.grace_s = grace_s
+        self.message = message
+        self._done = threading.Event()
+        self._fds = None
+        self._previous = -1
+
+    def __enter__(self):
+        import signal
+
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        try:
+            self._previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        except (ValueError, OSError):
+            os.close(r)
+            os.close(w)
+            return self
+        self._fds = (r, w)
+        threading.Thread(target=self._watch, args=(r, int(signal.SIGINT)), daemon=True).start()
+        return self
+
+    def _watch(self, r, sigint):
+        while True:
+            try:
+                data = os.read(r, 64)
+            except OSError:
+                return
+            if not data or self._done.is_set():
+                return
+            if sigint in data and not self._done.wait(self.grace_s):
+                os.write(2, (self.message + "\n").encode())
+                os._exit(130)
+
+    def __exit__(self, *exc):
+        import signal
+
+        self._done.set()
+        if self._fds is not None:
+            try:
+                signal.set_wakeup_fd(self._previous)
+            except (ValueError, OSError):
+                pass
+            r, w = self._fds
+            os.close(w)  # the watcher's read returns b"" and it ends
+            self._fds = None
+        return False
