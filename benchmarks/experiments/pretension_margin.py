@@ -60,10 +60,14 @@ def main(argv=None):
     a = ap.parse_args(argv)
     from benchmarks._common import write_json
 
-    rows = grid(NAME, a.seeds, RATIOS, also=(MEASURE,))
+    rows = grid(NAME, a.seeds, RATIOS, also=(MEASURE,), summary=_summary)
+    write_json(NAME, _summary(rows))
+
+
+def _summary(rows):
     rows = [r for r in rows if r["kmp_ratio"] in RATIOS]
-    write_json(NAME, dict(description=__doc__.split("\n\n")[0], target_mae=0.05, rows=rows,
-                          table=table(rows)))
+    return dict(description=__doc__.split("\n\n")[0], target_mae=0.05, table=table(rows),
+                rows=rows)
 
 
 if __name__ == "__main__":

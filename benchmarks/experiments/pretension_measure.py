@@ -106,9 +106,10 @@ def run_one(cell, ratio, log=print, per_probe=True):
     return row
 
 
-def grid(name, seeds, ratios, config=None, per_probe=True, also=()):
+def grid(name, seeds, ratios, config=None, per_probe=True, also=(), summary=None):
     """Run every (seed, ratio) not yet in ``results/<name>.json`` (or in the files ``also``),
-    writing the file after each run. Returns the rows."""
+    writing the file (``summary(rows)``, default ``{"rows": rows}``) after each run. Returns the
+    rows."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -131,7 +132,7 @@ def grid(name, seeds, ratios, config=None, per_probe=True, also=()):
                 continue
             cell = cell or load_cell(seed, config)
             rows.append(run_one(cell, ratio, log=log, per_probe=per_probe))
-            write_json(name, dict(rows=rows))
+            write_json(name, summary(rows) if summary else dict(rows=rows))
     return rows
 
 

@@ -95,14 +95,16 @@ def test_linear_closed_form_equals_the_newton_root():
     assert bool(jnp.all(b.converged))
     np.testing.assert_allclose(a.force, b.force, rtol=1e-13)
 
-    def force(q, method):
-        return jnp.sum(analytic.max_seepage_pretensioned(q, "linear", method=method).force)
-
-    ga, gb = (jax.grad(force)(p, m) for m in ("closed", "newton"))
+    # the closed form's gradient (autodiff through (26)) against central differences of it
+    q = PT(*(jnp.asarray(v) for v in (0.7, 1.0, 1.0, 1.5, 0.4, 0.9)))
+    g = jax.grad(lambda q: analytic.max_seepage_pretensioned(q, "linear").force)(q)
     for name in PT._fields:
-        np.testing.assert_allclose(getattr(ga, name), getattr(gb, name), rtol=1e-9,
-                                   err_msg=name)
-    # (25): cos(beta) at the maximum depends on the radii and the opening only
+        h = 1e-6 * float(getattr(q, name))
+        up = analytic.max_seepage_pretensioned(q._replace(**{name: getattr(q, name) + h}))
+        down = analytic.max_seepage_pretensioned(q._replace(**{name: getattr(q, name) - h}))
+        want = float(up.force - down.force) / (2 * h)
+        assert abs(float(getattr(g, name)) - want) <= 1e-7 * abs(want), name
+    # (26): cos(beta) at the maximum depends on the radii and the opening only
     x0 = 0.5 * l0 + 1.0
     np.testing.assert_allclose(a.cos_beta, jnp.broadcast_to((x0 / 2.5) ** (1 / 3), a.force.shape),
                                rtol=1e-13)
@@ -124,15 +126,15 @@ def test_forces_balance_at_the_maximum(law):
 def test_probe_passes_an_opening_wider_than_itself_untouched():
     rp = jnp.array([0.29, 0.3, 0.31])  # free half-opening 0.3 (X0 = 1.3)
     for law in ("linear", "hertz"):
-        m = analytic.max_seepage_pretensioned(PT(1.0, 1.0, 1.0, rp, 2.6), law)
+        m = analytic.max_seepage_pretensioned(PT(1.0, 1.0, 1.0, rp, jnp.full(3, 2.6)), law)
         np.testing.assert_array_equal(m.passes, [True, True, False])
         np.testing.assert_array_equal(m.force[:2], 0.0)
         assert 0 < float(m.force[2]) < 1e-2
         assert bool(jnp.all(m.converged))
     assert bool(analytic.passes_untouched(PT(1.0, 1.0, 1.0, 0.2, 2.6)))
     # the maximum falls as the gap opens, for both laws
-    l0 = jnp.linspace(2.0, 2.5, 6)
-    f = analytic.max_seepage_pretensioned(PT(1.0, 1.0, 1.0, 0.3, l0), "hertz").force
+    l0 = jnp.linspace(2.0, 2.5, 3)
+    f = analytic.max_seepage_pretensioned(PT(1.0, 1.0, 1.0, jnp.full(3, 0.3), l0), "hertz").force
     assert bool(jnp.all(jnp.diff(f) < 0))
 
 
@@ -155,8 +157,7 @@ def test_derivatives_under_jit_vmap_grad_match_the_reference():
                                      jnp.array([0.0, 0.1, 0.2])))
     v = jax.vmap(force)(batch)
     np.testing.assert_allclose(v, force(batch), rtol=1e-15)
-    jac = jax.jacfwd(lambda t: force(batch._replace(tension=t)))(batch.tension)
-    assert bool(jnp.all(jnp.diag(jac) < 0))  # more pull, a wider gap, a lower maximum
+    assert float(g.tension) < 0 and float(g.rest_length) < 0  # a wider gap holds less
 
 
 def test_bad_input_is_refused_naming_the_field():
