@@ -12,10 +12,8 @@ Two modes, exactly one of them per call:
 
 from __future__ import annotations
 
-import math
-
-from jaxseep.cli._common import (init_message, interrupt_watchdog, positive_float, print_json,
-                                 report)
+from jaxseep.cli._common import (check_cell_dt, check_kmp_ratio, init_message,
+                                 interrupt_watchdog, positive_float, print_json, report)
 
 
 def _calibrate(args) -> int:
@@ -71,9 +69,8 @@ def _calibrate_eps(args) -> int:
     if args.max_steps < 1:
         raise ValueError(f"--max-steps must be a positive integer, got {args.max_steps}")
     config = CellConfig.small() if args.small else CellConfig()
-    if args.kmp_ratio is not None and not math.isfinite(args.kmp_ratio * config.kmm):
-        raise ValueError(f"--kmp-ratio: kmp = {args.kmp_ratio:.3g} x kmm is not representable "
-                         "in float64")
+    check_kmp_ratio(args.kmp_ratio, config)
+    check_cell_dt(args.dt, config)
     kw = {"plate_speed": args.plate_speed}
     if args.dt is not None:
         kw["dt"] = args.dt

@@ -300,27 +300,18 @@ class Progress:
 
 
 def enable_compile_cache():
-    """Persist XLA compilations under the cell cache folder (``$JAXSEEP_CACHE/xla``): the
-    compression program takes seconds to compile, and a second ``jaxseep cell`` reuses it.
-    Left alone if the user configured a cache already, or if ``$JAXSEEP_COMPILE_CACHE`` is
-    ``0`` (the test suite sets it: its in-process CLI calls would otherwise turn the cache on
-    for every later test, and jax 0.10.1 has crashed while writing one of those entries)."""
-    import os
-
-    import jax
-
-    from jaxseep.cell import cache_dir
-
+    """The persistent compilation cache for a CLI run (:func:`jaxseep.enable_compile_cache`):
+    the compression program takes seconds to compile, and a second ``jaxseep cell`` reuses it.
+    Off if ``$JAXSEEP_COMPILE_CACHE`` is ``0`` (the test suite sets it: its in-process CLI calls
+    would otherwise turn the cache on for every later test, and jax 0.10.1 has crashed while
+    writing one of those entries); a folder that cannot be created leaves it off."""
     if os.environ.get("JAXSEEP_COMPILE_CACHE", "1") == "0":
         return
+    import jaxseep
+
     try:
-        if jax.config.jax_compilation_cache_dir:
-            return
-        folder = cache_dir() / "xla"
-        folder.mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", str(folder))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    except (OSError, AttributeError):
+        jaxseep.enable_compile_cache()
+    except OSError:
         pass
 
 
@@ -497,3 +488,32 @@ class interrupt_watchdog:
             os.close(w)  # the watcher's read returns b"" and it ends
             self._fds = None
         return False
+
+
+#: The most engine steps a cell run may take (the library's own limit, ``jaxseep.cell``'s
+#: relaxation and compression, refuses the same runs, but only after loading the cell).
+MAX_CELL_STEPS = 10 ** 9
+
+
+def check_cell_dt(dt, config, option: str = "--dt") -> None:
+    """Refuse, before loading any cell, a time step ``dt`` [s] at which the relaxation of
+    ``config`` (``config.relax_time`` [s]) alone takes more than :data:`MAX_CELL_STEPS`
+    steps (``ValueError`` naming ``option``, with the step count). ``None``: the cell's own."""
+    if dt is None:
+        return
+    steps = float(config.relax_time) / float(dt)
+    if not steps <= MAX_CELL_STEPS:
+        raise ValueError(f"{option}: the relaxation at dt = {float(dt):.3g} s would take "
+                         f"{steps:.3g} steps (more than {MAX_CELL_STEPS:.0e}, days of "
+                         "computing); raise it")
+
+
+def check_kmp_ratio(ratios, config, option: str = "--kmp-ratio") -> None:
+    """Refuse kmp/kmm values whose kmp = ratio x ``config.kmm`` is not a finite float64
+    (``ValueError`` naming ``option``). ``ratios``: a number, a sequence, or None."""
+    if ratios is None:
+        return
+    for r in (ratios if isinstance(ratios, (list, tuple)) else [ratios]):
+        if not math.isfinite(float(r) * float(config.kmm)):
+            raise ValueError(f"{option}: kmp = {float(r):.3g} x kmm is not representable in "
+                             "float64")
