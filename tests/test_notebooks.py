@@ -1,4 +1,5 @@
-"""Execute every notebook in notebooks/ top to bottom, each within its own time budget.
+"""Execute every notebook in notebooks/ top to bottom, each within its own time budget (one
+test class per notebook).
 
 The budget (seconds, whole notebook) is read from the notebook's metadata ``jaxseep.timeout_s``
 (default :data:`DEFAULT_TIMEOUT_S`). The kernel is this interpreter (a temporary kernelspec that
@@ -55,9 +56,7 @@ def _budget(nb) -> float:
     return float(nb.metadata.get("jaxseep", {}).get("timeout_s", DEFAULT_TIMEOUT_S))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
-def test_notebook_executes(path, kernel_name):
+def _execute(path, kernel_name):
     nb = nbformat.read(path, as_version=4)
     budget = _budget(nb)
     client = nbclient.NotebookClient(
@@ -85,6 +84,22 @@ def test_notebook_executes(path, kernel_name):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors
+
+
+class _Notebook:
+    """One class per notebook (below): pytest-xdist's ``loadscope`` gives each class to a
+    worker of its own, so the notebooks run side by side; the longest budgets first."""
+
+    path: Path
+
+    @pytest.mark.slow
+    def test_notebook_executes(self, kernel_name):
+        _execute(self.path, kernel_name)
+
+
+for _path in sorted(NOTEBOOKS, key=lambda q: -_budget(nbformat.read(q, as_version=4))):
+    _name = f"TestNotebook{_path.name.split('_')[0]}"
+    globals()[_name] = type(_name, (_Notebook,), {"path": _path, "__doc__": _path.name})
 
 
 def test_there_are_notebooks():

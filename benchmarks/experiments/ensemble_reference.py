@@ -1,0 +1,140 @@
+"""The large-ensemble reference for the derivative of the seed-mean ``ε*`` (docs/cell.md,
+"Ensemble gradients"), and the raw runs every estimator of ``jaxseep.cell.ensemble_gradient``
+is scored against.
+
+For each ratio of ``RATIOS`` and each seed of ``range(n_seeds)`` (cells beyond the shipped
+eight are initialised and cached on first use) it runs the exact compression at the point and at
+``θ_i (1 ± h)`` for each parameter of ``PARAMS`` (shared seeds: the same packing at every
+point), and, for the SPSA estimator, at ``θ ∘ (1 ± c Δ)`` for ``n_directions`` random sign
+vectors ``Δ`` per seed. Every run is one line of ``benchmarks/results/ensemble_reference/
+runs.jsonl`` (appended as it finishes), so a killed run resumes where it stopped:
+
+    python -m benchmarks.experiments.ensemble_reference [--seeds 32] [--ratios ...]
+        [--worker I/N]
+
+``--worker I/N`` runs every N-th job starting at I (two processes use both cores; they
+append to separate files ``runs.I.jsonl`` that the analysis reads together). The analysis
+(bias, coverage, cost of each estimator) is
+:mod:`benchmarks.experiments.ensemble_estimators`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+RATIOS = (0.0593, 0.0667, 0.0762)
+PARAMS = ("kmp", "k_cytoplasm")
+REL_STEP = 0.05
+SPSA_DIRECTIONS = 1
+
+
+def out_dir() -> Path:
+    from benchmarks._common import results_dir
+
+    d = results_dir() / "ensemble_reference"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def read_runs(directory: Path = None) -> dict:
+    """Every finished run, keyed by its job key."""
+    directory = directory or out_dir()
+    runs = {}
+    for f in sorted(directory.glob("runs*.jsonl")):
+        for line in f.read_text().splitlines():
+            if line.strip():
+                try:
+                    r = json.loads(line)
+                except json.JSONDecodeError:  # a line cut by a kill
+                    continue
+                runs[r["key"]] = r
+    return runs
+
+
+def spsa_signs(seed: int, n_directions: int = SPSA_DIRECTIONS, n_params: int = len(PARAMS)):
+    import numpy as np
+
+    rng = np.random.default_rng(np.random.SeedSequence([20261220, int(seed)]))
+    return rng.choice([-1.0, 1.0], size=(n_directions, n_params))
+
+
+def jobs(n_seeds: int, ratios=RATIOS, params=PARAMS, rel_step=REL_STEP,
+         n_directions=SPSA_DIRECTIONS, n_spsa_seeds: int = 16):
+    """``(key, ratio, seed, theta_rel)``: ``theta_rel`` maps a parameter to its factor on the
+    point's value. In tiers, so that a run cut short still holds whole tiers: (A) central
+    differences in the first parameter (``kmp``) for every seed at the first two ratios; (B)
+    SPSA pairs there for the first ``n_spsa_seeds`` seeds; (C) the point itself (``ε*``); (D)
+    the same at the other ratios; (E) the second parameter."""
+    def fd(ratio, seed, p):
+        return [(f"{ratio}/{seed}/fd/{p}/{s * rel_step:+g}", ratio, seed,
+                 {p: 1.0 + s * rel_step}) for s in (+1, -1)]
+
+    def spsa(ratio, seed):
+        signs = spsa_signs(seed, n_directions, len(params))
+        return [(f"{ratio}/{seed}/spsa/{d}/{s:+d}", ratio, seed,
+                 {p: 1.0 + s * signs[d, i] * rel_step for i, p in enumerate(params)})
+                for d in range(n_directions) for s in (+1, -1)]
+
+    def base(ratio, seed):
+        return [(f"{ratio}/{seed}/base", ratio, seed, {})]
+
+    def tiers(rs):
+        return ([j for seed in range(n_seeds) for r in rs for j in fd(r, seed, params[0])]
+                + [j for seed in range(min(n_spsa_seeds, n_seeds)) for r in rs
+                   for j in spsa(r, seed)]
+                + [j for seed in range(n_seeds) for r in rs for j in base(r, seed)])
+
+    first, rest = tuple(ratios[:2]), tuple(ratios[2:])
+    return (tiers(first) + tiers(rest)
+            + [j for seed in range(n_seeds) for r in ratios for p in params[1:]
+               for j in fd(r, seed, p)])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.experiments.ensemble_reference")
+    ap.add_argument("--seeds", type=int, default=32)
+    ap.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
+    ap.add_argument("--worker", default="0/1", help="I/N: run every N-th job from I")
+    args = ap.parse_args(argv)
+    i, n = (int(v) for v in args.worker.split("/"))
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from jaxseep import cell as jc
+    jax.config.update("jax_compilation_cache_dir",
+                      str(Path.home() / ".cache" / "jaxseep" / "xla-benchmarks"))
+    done = read_runs()
+    todo = [j for k, j in enumerate(jobs(args.seeds, tuple(args.ratios))) if k % n == i
+            and j[0] not in done]
+    path = out_dir() / f"runs.{i}.jsonl"
+    cells = {}
+    print(f"worker {i}/{n}: {len(todo)} runs to do", flush=True)
+    for k, (key, ratio, seed, rel) in enumerate(todo):
+        if seed not in cells:
+            cells[seed] = jc.load_cell(seed)
+        cell = cells[seed]
+        config, _, params, state = jc.prepare(cell, ratio, None, None)
+        names = tuple(rel)
+        values = dict(zip(names, jc.point_values(params, state, config.n_membrane, names)))
+        theta = {p: values[p] * f for p, f in rel.items()} or None
+        t0 = time.perf_counter()
+        r = jc.compress(cell, ratio, theta=theta)
+        row = {"key": key, "ratio": ratio, "seed": seed, "rel": rel,
+               "theta": theta, "eps_star": r.eps_star, "status": r.status,
+               "steps": int(r.steps), "wall_s": time.perf_counter() - t0}
+        with open(path, "a") as fh:
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        print(f"[{k + 1}/{len(todo)}] {key} eps*={r.eps_star} ({row['wall_s']:.1f} s)",
+              flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
