@@ -134,7 +134,7 @@ def check_pretension_params(params: PretensionParams) -> None:
             raise ValueError(f"{name}: must be a real number or array, got {value!r}") from None
         ok = np.isfinite(arr) & ((arr >= 0) if name == "rest_length" else True)
         if not np.all(ok):
-            first = arr[~ok].flat[0] if arr.ndim else arr
+            first = float(arr[~ok].flat[0] if arr.ndim else arr)
             what = "non-negative and finite" if name == "rest_length" else "finite"
             raise ValueError(f"{name}: must be {what}, got {first!r}")
     if any(isinstance(p, jax.core.Tracer) for p in params):

@@ -47,6 +47,70 @@ def _lever_line(name, advice, step, rp):
     return line
 
 
+PRETENSION_LEVERS = ("kmp", "kmm", "rm", "rp", "rest_length", "tension")
+
+
+def _advise_pretensioned(args, step) -> int:
+    """The open, pre-tensioned gap (docs/theory.md §6): elasticities of the maximum with
+    respect to the six parameters at fixed tension, and the effect of a ``step`` change."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxseep import analytic
+
+    if getattr(args, "pore", 2) != 2:
+        raise ValueError("--rest-length: the pre-tensioned gap is the 2D pair (--pore 2)")
+    rest = 2.0 * args.rm if args.rest_length is None else args.rest_length
+    p = analytic.PretensionParams(args.kmp, args.kmm, args.rm, args.rp, rest_length=rest,
+                                  tension=args.tension)
+    try:
+        analytic.check_pretension_params(p)
+    except ValueError as err:
+        raise ValueError(f"--{str(err).split(':')[0].replace('_', '-')}:"
+                         f"{str(err).split(':', 1)[1]}") from None
+    m = analytic.max_seepage_pretensioned(p, args.law)
+    force = float(m.force)
+    if bool(m.passes):
+        raise ValueError(f"--rest-length: the gap's free half-opening "
+                         f"{float(m.half_opening):.4g} is at least rp: the probe passes "
+                         "untouched (max Fseep = 0), eq. (27): close the gap")
+    if not (math.isfinite(force) and force > 0):
+        raise ValueError("the solver did not converge for these parameters")
+    p = analytic.PretensionParams(*(jnp.asarray(float(v)) for v in p))
+    grad = jax.grad(lambda q: jnp.log(analytic.max_seepage_pretensioned(q, args.law).force))(p)
+    elasticity = {n: float(getattr(grad, n)) * float(getattr(p, n)) for n in PRETENSION_LEVERS}
+    gains = {}
+    for n in PRETENSION_LEVERS:
+        v = float(getattr(p, n))
+        d = 1.0 if elasticity[n] >= 0 else -1.0
+        q = p._replace(**{n: v * (1.0 + d * step)})
+        try:
+            analytic.check_pretension_params(q)
+            gains[n] = float(analytic.max_seepage_pretensioned(q, args.law).force) / force
+        except ValueError:  # the step closes the gap past touching: out of the model
+            gains[n] = None
+    ranking = sorted(PRETENSION_LEVERS, key=lambda n: -(gains[n] or 0.0))
+    if args.json:
+        print_json(report("advise", args, {
+            "law": args.law, "force": force, "half_opening": float(m.half_opening),
+            "step_percent": args.step, "elasticity": elasticity, "step_gain": gains,
+            "ranking": ranking}, converged=True))
+        return 0
+    print(f"max Fseep = {force:.4g} through the pre-tensioned gap ({args.law} contact law, "
+          f"rest length {rest:.4g}, tension {args.tension:.4g}, free half-opening "
+          f"{float(m.half_opening):.4g}; docs/theory.md §6; units of the inputs)")
+    print(f"levers, most effective per percent first ({args.step:g}% change of one at a time, "
+          "the others held, the tension included):")
+    for i, n in enumerate(ranking, 1):
+        verb = "raising" if elasticity[n] >= 0 else "lowering"
+        if gains[n] is None:
+            effect = "would close the gap past touching (outside the model)"
+        else:
+            effect = f"raises max Fseep by {100.0 * (gains[n] - 1.0):.3g}%"
+        print(f"  {i}. {verb} {n} by {args.step:g}% {effect} (elasticity {elasticity[n]:+.3f})")
+    return 0
+
+
 def _advise(args) -> int:
     from jaxseep import analytic
     from jaxseep.cli._analytic import params_from_args
@@ -54,6 +118,8 @@ def _advise(args) -> int:
     step = args.step / 100.0
     if not 0 < step < 1:
         raise ValueError(f"--step: must be a percentage between 0 and 100, got {args.step:g}")
+    if args.rest_length is not None or args.tension != 0.0:
+        return _advise_pretensioned(args, step)
     params = params_from_args(args)
     pore = getattr(args, "pore", 2)
     advice = analytic.advise(params, args.law, step, pore=pore)
@@ -102,4 +168,12 @@ def register(subparsers) -> None:
     add_params_arguments(a)
     a.add_argument("--step", type=positive_float("step"), default=10.0,
                    help="size of the change of each lever, in percent (default 10)")
+    a.add_argument("--rest-length", type=positive_float("rest-length"), default=None,
+                   help="rest length L0 of the spring between the two membrane particles "
+                   "[length] (default 2 rm, the paper's): the open, pre-tensioned gap of "
+                   "docs/theory.md section 6")
+    a.add_argument("--tension", type=float, default=0.0,
+                   help="outward pull T0 of the rest of the ring on each membrane particle "
+                   "[force] (default 0); with --rest-length it sets the free half-opening "
+                   "L0/2 + T0/(kmm rm) - rm")
     a.set_defaults(func=_advise)
