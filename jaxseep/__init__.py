@@ -10,7 +10,8 @@ import importlib
 
 __version__ = "0.1.0"
 
-_SUBPACKAGES = ("analytic", "calibrate", "cell", "contact", "dem", "plots", "sweep")
+_SUBPACKAGES = ("analytic", "calibrate", "cell", "contact", "dem", "distribute", "plots",
+                "sweep")
 
 __all__ = ["__version__", *_SUBPACKAGES]
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 from typing import Callable, Dict, Optional, Sequence
 
 import jax
@@ -284,11 +285,106 @@ def shard_tree_batch(tree, mesh: Optional[Mesh] = None):
     return jax.tree_util.tree_map(place, tree), n
 
 
+#: how :func:`sweep_cell` runs its members
+STRATEGIES = ("auto", "fanout", "vmap")
+
+
+def _cell_strategy(strategy, devices, fanout_options) -> str:
+    """``"vmap"`` (one batched program, sharded over the devices) where batching pays: a GPU
+    or TPU backend, or several devices given or forced; else ``"fanout"`` (one member at a
+    time per CPU core: XLA:CPU runs one cell's scan on about one core). See docs/scale.md."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy: expected one of {STRATEGIES}, got {strategy!r}")
+    if strategy == "vmap" and fanout_options:
+        raise ValueError(f"{fanout_options[0]}: an option of the fan-out; the vmap strategy "
+                         "runs one batched program (give strategy='fanout' or 'auto')")
+    if strategy != "auto":
+        return strategy
+    if fanout_options:
+        return "fanout"
+    if devices is not None:
+        return "vmap"
+    return "vmap" if jax.default_backend() != "cpu" or len(jax.devices()) > 1 else "fanout"
+
+
+def _cell_member(member) -> dict:
+    """One member of a fanned-out :func:`sweep_cell`: ``(seed, kmp_ratio, config, setup_kw)``
+    -> the proxies' outputs as plain floats (:func:`jaxseep.cell.run_proxies`)."""
+    from jaxseep import cell as P
+
+    seed, ratio, config, setup_kw = member
+    setup = P.proxy_setup(P.load_cell(seed, config), ratio, **dict(setup_kw))
+    res = P.run_proxies(setup)
+    return {"eps_exact": float(res.eps_exact), "eps_event": float(res.eps_event),
+            "eps_margin": float(res.eps_margin), "seeped_before": bool(res.seeped_before),
+            "intervals": int(res.intervals), "n_relax": int(setup.n_relax),
+            "check_every": int(setup.check_every), "plate_speed": float(setup.plate_speed),
+            "dt": float(setup.params.dt)}
+
+
+def _cell_key(member) -> str:
+    seed, ratio, config, setup_kw = member
+    return json.dumps({"seed": seed, "kmp_ratio": ratio, "config": config.digest()[:16],
+                       "protocol": dict(setup_kw)}, sort_keys=True)
+
+
+def _cell_seed(member):
+    return member[0]
+
+
+def _fanout(seeds, ratios, config, setup_kw, workers, table, group, progress):
+    """The members seed-major through :mod:`jaxseep.distribute`; a seed's ratios go to one
+    worker while it has any left (its programs are compiled once there)."""
+    from jaxseep import distribute
+
+    kw = tuple(sorted((k, v) for k, v in setup_kw.items() if v is not None))
+    members = [(s, float(r), config, kw) for s in seeds for r in ratios]
+    opts = dict(table=table, key=_cell_key, progress=progress)
+    if group is not None:
+        out = distribute.distributed_members(_cell_member, members, group,
+                                             workers=1 if workers is None else workers, **opts)
+        n_dev = group.num_processes
+    else:
+        n = distribute.default_workers() if workers is None else workers
+        if not isinstance(n, distribute.Workers):
+            n = min(n, len(members)) if isinstance(n, int) and not isinstance(n, bool) else n
+        out = distribute.run_members(_cell_member, members, workers=n, group=_cell_seed, **opts)
+        n_dev = n.n if isinstance(n, distribute.Workers) else n
+    shape = (len(seeds), len(ratios))
+
+    def col(name, dtype=float):
+        return np.asarray([m[name] for m in out], dtype).reshape(shape)
+
+    before = col("seeped_before", bool)
+    steps = (col("n_relax", np.int64) + col("intervals", np.int64)) * col("check_every", np.int64)
+    values = {"eps_star": np.where(before, np.nan, col("eps_exact")),
+              "eps_proxy": np.where(before, np.nan, col("eps_event")),
+              "eps_margin": np.where(before, np.nan, col("eps_margin")),
+              "seeped_before": before, "steps": steps}
+    first = out[0]
+    return values, {"plate_speed": first["plate_speed"], "check_every": first["check_every"],
+                    "dt": first["dt"]}, int(n_dev)
+
+
 def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None,
-               devices: Optional[Sequence] = None, **setup_kw) -> SweepResult:
-    """``ε*`` of the cell (docs/theory.md §2) over seeds x kmp/kmm ratios, every member in one jitted,
-    vmapped program (:func:`jaxseep.cell.run_ensemble`), the batch axis sharded over
-    ``devices`` (default: all) with the one-axis ``"batch"`` mesh.
+               devices: Optional[Sequence] = None, strategy: str = "auto", workers=None,
+               table=None, processes=None, progress=None, **setup_kw) -> SweepResult:
+    """``ε*`` of the cell (docs/theory.md §2) over seeds x kmp/kmm ratios (docs/scale.md).
+
+    Two strategies, the same table: ``"vmap"``, every member in one jitted, vmapped program
+    (:func:`jaxseep.cell.run_ensemble`), the batch axis sharded over ``devices`` (default: all)
+    with the one-axis ``"batch"`` mesh; ``"fanout"``, one member at a time
+    (:func:`jaxseep.cell.run_proxies`) on each of ``workers`` processes of this machine, one CPU
+    core and device each (:func:`jaxseep.distribute.run_members`; default: every core;
+    ``workers=1``: in this process), bit for bit the members run one after another here.
+    ``"auto"`` (default): vmap on a GPU/TPU backend or with several (or given) devices, else
+    fan-out; ``workers``, ``table`` or ``processes`` given choose the fan-out. ``processes``: a
+    :class:`jaxseep.distribute.ProcessGroup` (:func:`jaxseep.distribute.process_group` reads
+    it from options or ``JAXSEEP_*`` / SLURM variables; None: this process alone): the fan-out
+    shared by the processes of a ``jax.distributed`` job, member ``i`` (seed-major) on process
+    ``i mod N``, the table gathered on every process. ``table``: a partial table (JSON lines)
+    of finished members (fan-out): a rerun skips them. ``progress(done, total)`` after each
+    member (fan-out).
 
     Returns a :class:`SweepResult` with axes ``seed`` and ``kmp_ratio`` and values
     ``eps_star`` (the exact detector, NaN when no seepage up to ``eps_max`` or when the cell
@@ -312,7 +408,24 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     if not seeds or ratios.size == 0:
         raise ValueError("sweep_cell: give at least one seed and one ratio")
     config = CellConfig() if config is None else config
+    from jaxseep import distribute
+
+    group = processes
+    if group is not None and not isinstance(group, distribute.ProcessGroup):
+        raise ValueError(f"processes: a jaxseep.distribute.ProcessGroup, got {group!r}")
+    given = [name for name, v in (("workers", workers), ("table", table), ("processes", group))
+             if v is not None]
+    how = _cell_strategy(strategy, devices, given)
+    eps_max = setup_kw.get("eps_max", inspect.signature(P.proxy_setup).parameters["eps_max"].default)
     t0 = time.perf_counter()
+    if how == "fanout":
+        values, proto, n_dev = _fanout(seeds, ratios, config, setup_kw, workers, table, group,
+                                       progress)
+        fixed = {**proto, "eps_max": float(eps_max), "law": setup_kw.get("law") or config.law,
+                 "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16],
+                 "strategy": "fanout"}
+        return SweepResult(axes={"seed": np.asarray(seeds), "kmp_ratio": ratios},
+                           values=values, fixed=fixed, devices=n_dev)
     cells = {s: load_cell(s, config) for s in seeds}
     setups = [P.proxy_setup(cells[s], float(r), **setup_kw) for s in seeds for r in ratios]
     mesh = batch_mesh(devices)
@@ -329,10 +442,10 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
               "eps_margin": np.where(before, np.nan, res.eps_margin).reshape(shape),
               "seeped_before": res.seeped_before.reshape(shape),
               "steps": np.asarray(steps).reshape(shape)}
-    eps_max = setup_kw.get("eps_max", inspect.signature(P.proxy_setup).parameters["eps_max"].default)
     fixed = {"plate_speed": setups[0].plate_speed, "check_every": setups[0].check_every,
              "eps_max": float(eps_max), "law": setup_kw.get("law") or config.law,
              "dt": float(setups[0].params.dt),
-             "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16]}
+             "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16],
+             "strategy": "vmap"}
     return SweepResult(axes={"seed": np.asarray(seeds), "kmp_ratio": ratios}, values=values,
                        fixed=fixed, devices=int(mesh.devices.size))

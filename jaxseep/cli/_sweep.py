@@ -4,9 +4,10 @@ Two modes, one parser:
 
 - analytic (default): the max seepage force (docs/theory.md §1) over the grid spanned by ``--kmp --kmm
   --rm --rp``, each a value or a log-spaced range ``START:STOP:NUM``;
-- ``--dem``: ``ε*`` of the cell (docs/theory.md §2) for an ensemble of seeds x kmp/kmm ratios, every
-  member in one jitted, vmapped program (:func:`jaxseep.sweep.sweep_cell`), with the per-ratio
-  ensemble statistics and the figure of ε* against kmp/kmm.
+- ``--dem``: ``ε*`` of the cell (docs/theory.md §2) for an ensemble of seeds x kmp/kmm ratios
+  (:func:`jaxseep.sweep.sweep_cell`): fanned out over the cores (CPU) or the processes of a
+  ``jax.distributed`` job, or every member in one jitted, vmapped program (GPU), with the
+  per-ratio ensemble statistics and the figure of ε* against kmp/kmm (docs/scale.md).
 
 The options of one mode are refused in the other (one line naming the option, exit 2).
 """
@@ -23,7 +24,8 @@ from jaxseep.cli._common import positive_float, print_json, report
 #: options (argparse ``dest``) of each mode; ``--law``, ``--out``, ``--json`` are shared
 _ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output", "units")
 _DEM_ONLY = ("kmp_ratio", "seeds", "seed", "small", "plate_speed", "eps_max", "dt",
-             "init_missing", "quiet")
+             "init_missing", "quiet", "workers", "strategy", "partial", "process_id",
+             "num_processes", "coordinator")
 
 
 #: Limits of one sweep: points per axis, points in the grid (about 100 bytes each while
@@ -140,6 +142,23 @@ def _seed_list(text: str) -> list:
 
 
 _seed_list.__name__ = "seeds"
+
+#: at most this many worker processes on one machine
+MAX_WORKERS = 1024
+
+
+def _worker_count(text: str) -> int:
+    """``--workers``: an integer in ``[1, MAX_WORKERS]``, for argparse ``type=``."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if not 1 <= n <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"must lie in [1, {MAX_WORKERS}], got {n}")
+    return n
+
+
+_worker_count.__name__ = "workers"
 
 
 def _check_modes(args) -> None:
@@ -282,7 +301,18 @@ def _sweep_dem(args) -> int:
     kw = {"plate_speed": 0.025 if args.plate_speed is None else args.plate_speed,
           "eps_max": 0.7 if args.eps_max is None else args.eps_max,
           "law": args.law, "dt": args.dt}
-    result = sweep_cell(seeds, ratios, config=config, **kw)
+    kw.update(_fanout_options(args))
+    bar = Progress(enabled=not args.quiet) if kw["strategy"] != "vmap" else None
+    try:
+        result = sweep_cell(seeds, ratios, config=config,
+                            progress=None if bar is None else
+                            (lambda d, t: bar("members", d, t)), **kw)
+    finally:
+        if bar is not None:
+            bar.close()
+    group = kw.get("processes")
+    if group is not None and group.process_id != 0:
+        return 0  # process 0 reports the gathered table
     stats = result.ensemble("eps_star")
     paper = dict(PAPER_TABLE) if not args.small else None
     files = _write_files(args, result, "eps_star")
@@ -302,6 +332,40 @@ def _sweep_dem(args) -> int:
     return 0
 
 
+def _fanout_options(args) -> dict:
+    """``sweep_cell``'s strategy options from ``--strategy --workers --partial`` and the
+    process group (``--process-id --num-processes --coordinator``, else ``JAXSEEP_*`` or SLURM's
+    variables), checked before any work."""
+    from pathlib import Path
+
+    from jaxseep.distribute import process_group
+
+    try:
+        group = process_group(args.process_id, args.num_processes, args.coordinator)
+    except ValueError as err:
+        name, _, rest = str(err).partition(":")
+        raise ValueError((_flag(name) if name.islower() else name) + ":" + rest) from None
+    strategy = args.strategy or "auto"
+    if strategy == "vmap":
+        for dest in ("workers", "partial"):
+            if getattr(args, dest) is not None:
+                raise ValueError(f"{_flag(dest)}: an option of the fan-out, not of "
+                                 "--strategy vmap")
+        if group is not None:
+            raise ValueError("--num-processes: a multi-process sweep is a fan-out, not "
+                             "--strategy vmap")
+    if args.partial is not None and not Path(args.partial).parent.is_dir():
+        raise ValueError(f"--partial: folder {str(Path(args.partial).parent)!r} does not exist")
+    out = {"strategy": strategy}
+    if args.workers is not None:
+        out["workers"] = args.workers
+    if args.partial is not None:
+        out["table"] = args.partial
+    if group is not None:
+        out["processes"] = group
+    return out
+
+
 def _json_list(a):
     a = np.asarray(a)
     if a.dtype.kind in "iub":
@@ -315,9 +379,11 @@ def _print_table(result, stats, cell_name, paper) -> None:
     ratios = np.asarray(result.axes["kmp_ratio"], float)
     eps = np.asarray(result["eps_star"], float)
     before = np.asarray(result["seeped_before"], bool)
+    how = (f"fanned out over {result.devices} process(es)" if f.get("strategy") == "fanout"
+           else f"in one vmapped call on {result.devices} device(s)")
     print(f"ε* of the {cell_name} cell ({f['law']} law, plate {f['plate_speed']:g} µm/s, "
           f"dt {f['dt']:g} s, ε up to {f['eps_max']:g}): {len(seeds)} seed(s) x {ratios.size} "
-          f"kmp/kmm in one vmapped call on {result.devices} device(s), {f['wall_time_s']:.1f} s")
+          f"kmp/kmm {how}, {f['wall_time_s']:.1f} s")
 
     def cell(v, held, bef):
         return "before" if bef else "held" if held else f"{v:.4f}"
@@ -353,8 +419,9 @@ def register(subparsers) -> None:
         "ε* of the DEM cell over seeds x kmp/kmm (--dem)",
         description="Analytic (default): the max seepage force (docs/theory.md §1) over the grid spanned "
         "by --kmp --kmm --rm --rp, each a value or START:STOP:NUM (log-spaced). --dem: ε* of the "
-        "paper's cell (docs/theory.md §2) for every seed x kmp/kmm, one jitted, vmapped program, the batch "
-        "sharded over all devices; prints ε* per (seed, ratio) and the per-ratio mean, std "
+        "paper's cell (docs/theory.md §2) for every seed x kmp/kmm, fanned out over the cores on "
+        "CPU or one jitted, vmapped program sharded over the devices on GPU (--strategy); "
+        "prints ε* per (seed, ratio) and the per-ratio mean, std "
         "(ddof=1), min and max over the seeds. Units (--dem): µm, s; kmp/kmm dimensionless.",
     )
     p.add_argument("--dem", action="store_true",
@@ -391,7 +458,31 @@ def register(subparsers) -> None:
                    help="accepted for old scripts: the cells of seeds that are neither shipped "
                    "nor cached are always initialised (and cached) first, with a message")
     d.add_argument("--quiet", action="store_true",
-                   help="no progress bar while cells are initialised")
+                   help="no progress bar (--init-missing, fanned-out members)")
+    f = p.add_argument_group(
+        "DEM sweep: cores, processes, hosts (--dem; docs/scale.md)",
+        "--strategy auto (default) fans the members out over the cores on CPU (one process "
+        "per core, one member at a time each, bit for bit the serial run) and batches them "
+        "in one vmapped program on a GPU or with several devices. A job of N processes "
+        "(jax.distributed): member i (seed-major) runs on process i mod N; process 0 prints.")
+    f.add_argument("--strategy", default=None, choices=("auto", "fanout", "vmap"),
+                   help="how the members run (default auto)")
+    f.add_argument("--workers", type=_worker_count, default=None,
+                   help="fan-out: worker processes on this machine (default: its cores; 1: "
+                   "in this process)")
+    f.add_argument("--partial", default=None, metavar="FILE",
+                   help="fan-out: the partial table (JSON lines): each finished member is "
+                   "appended, a rerun skips those already there (resume after a crash or "
+                   "Ctrl-C)")
+    f.add_argument("--process-id", type=int, default=None,
+                   help="this process's id in [0, N) (default: $JAXSEEP_PROCESS_ID, or "
+                   "$SLURM_PROCID with a coordinator)")
+    f.add_argument("--num-processes", type=int, default=None,
+                   help="N processes in the job (default: $JAXSEEP_NUM_PROCESSES, or "
+                   "$SLURM_NTASKS with a coordinator)")
+    f.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                   help="process 0's address for jax.distributed (default: "
+                   "$JAXSEEP_COORDINATOR)")
     c = p.add_argument_group("both modes")
     c.add_argument("--law", default=None, choices=("linear", "hertz"),
                    help="contact law (default: linear; --dem: the cell's, linear)")

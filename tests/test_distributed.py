@@ -1,0 +1,84 @@
+"""A sweep as N cooperating processes (``jax.distributed`` on loopback, gloo collectives): each
+process runs its share of the members, the gathered table is the single-process one bit for
+bit, and the per-process partial tables make a rerun skip the finished members."""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# the reduced cell at 40x the paper's plate speed: two members, ε* 0.27 and 0.58
+ARGV = ["sweep", "--dem", "--small", "--seed", "0", "--kmp-ratio", "0.0593,0.0762",
+        "--plate-speed", "1", "--json", "--quiet"]
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cli(extra, env, **kw):
+    return subprocess.Popen([sys.executable, "-m", "jaxseep", *ARGV, *extra], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _finish(proc, timeout=300):
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err[-3000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    from jaxseep.cell import CellConfig, load_cell
+
+    load_cell(0, CellConfig.small())  # initialised (and cached) here if missing
+    tmp = tmp_path_factory.mktemp("distributed")
+    # one compilation cache for the three runs of this module (made here, removed with tmp)
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(tmp / "xla"))
+    for name in ("JAXSEEP_PROCESS_ID", "JAXSEEP_NUM_PROCESSES", "JAXSEEP_COORDINATOR",
+                 "SLURM_PROCID", "SLURM_NTASKS", "XLA_FLAGS"):
+        env.pop(name, None)
+    table = tmp / "members.jsonl"
+    coord = f"127.0.0.1:{_free_port()}"
+    procs = [_cli(["--partial", str(table), "--process-id", str(i), "--num-processes", "2",
+                   "--coordinator", coord], env) for i in range(2)]
+    try:
+        outs = [_finish(p) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    single = _finish(_cli(["--workers", "1"], env))
+    resumed = _finish(_cli(["--partial", str(table), "--workers", "1"], env))
+    return {"outs": outs, "single": json.loads(single), "resumed": json.loads(resumed),
+            "table": table}
+
+
+def test_two_processes_gather_the_single_process_table(runs):
+    first, second = runs["outs"]
+    assert second.strip() == ""  # process 0 reports the gathered table
+    merged, single = json.loads(first), runs["single"]
+    assert merged["devices"] == 2 and single["devices"] == 1
+    assert merged["fixed"]["strategy"] == single["fixed"]["strategy"] == "fanout"
+    assert merged["axes"] == single["axes"]
+    assert merged["values"] == single["values"]  # JSON floats round-trip: bit for bit
+    eps = merged["values"]["eps_star"][0]
+    assert 0 < eps[0] < eps[1] < 0.7  # real ε*, growing with kmp/kmm
+
+
+def test_each_process_ran_its_share_and_a_rerun_skips_them(runs):
+    table = runs["table"]
+    shards = {i: table.with_name(f"members.process-{i}-of-2.jsonl") for i in range(2)}
+    for i, shard in shards.items():
+        rows = [json.loads(line) for line in shard.read_text().splitlines()]
+        members = [r for r in rows if "key" in r]
+        assert len(members) == 1  # member i mod 2 == process id
+        assert json.loads(members[0]["key"])["kmp_ratio"] == (0.0593, 0.0762)[i]
+    assert not table.exists()  # a single-process rerun found every member in the shards
+    assert runs["resumed"]["values"] == runs["single"]["values"]
