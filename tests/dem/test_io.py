@@ -79,3 +79,92 @@ def test_writers_of_the_same_file_at_once_leave_one_whole_file(tmp_path):
     meta, arrays = io.load_npz(path, "test")
     np.testing.assert_array_equal(arrays["a"], payloads[meta["k"]])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shared.npz"]
+
+
+# --- atomic writes ----------------------------------------------------------------------------
+
+
+def test_a_failure_inside_an_atomic_write_leaves_the_old_file_and_no_temporary(tmp_path,
+                                                                               monkeypatch):
+    path = tmp_path / "run.npz"
+    io.save_npz(path, "checkpoint", {"step": 1}, {"x": np.arange(5.0)})
+    real = np.savez_compressed
+
+    def half_then_fail(fh, **arrays):  # a writer that dies half-way (e.g. Ctrl-C)
+        fh.write(b"PK\x03\x04 half an archive")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez_compressed", half_then_fail)
+    with pytest.raises(KeyboardInterrupt):
+        io.save_npz(path, "checkpoint", {"step": 2}, {"x": np.arange(6.0)})
+    monkeypatch.setattr(np, "savez_compressed", real)
+    meta, arrays = io.load_npz(path, "checkpoint")
+    assert meta == {"step": 1} and arrays["x"].shape == (5,)
+    png = tmp_path / "figure.png"
+    with pytest.raises(RuntimeError):
+        with io.atomic_path(png) as tmp:
+            assert tmp.suffix == ".png" and tmp.parent == tmp_path  # savefig infers the format
+            tmp.write_bytes(b"\x89PNG partial")
+            raise RuntimeError("the figure failed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
+
+
+_WRITER = """
+import sys
+import numpy as np
+from jaxseep.dem import io
+path = sys.argv[1]
+rng = np.random.default_rng(0)
+big = rng.standard_normal(300_000)
+for k in range(10**6):
+    io.save_npz(path, "checkpoint", {"step": k}, {"x": big + k})
+    if k == 0:
+        print("ready", flush=True)
+"""
+
+
+def test_sigkill_mid_write_never_leaves_a_partial_file_and_the_next_write_cleans_up(tmp_path):
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    rng = random.Random(18)
+    paths = [tmp_path / f"run{k}.npz" for k in range(2)]  # two writers, killed at random times
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER, str(p)], stdout=subprocess.PIPE,
+                              text=True) for p in paths]
+    for proc in procs:
+        assert proc.stdout.readline().strip() == "ready"
+    for proc in procs:
+        time.sleep(rng.uniform(0.0, 0.5))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    ref = np.random.default_rng(0).standard_normal(300_000)
+    for path in paths:
+        meta, arrays = io.load_npz(path, "checkpoint")  # whole, never a partial one
+        np.testing.assert_array_equal(arrays["x"], ref + meta["step"])  # as written
+        io.save_npz(path, "checkpoint", {"step": -1}, {"x": np.zeros(1)})
+    # the killed writers' temporaries are gone after the next write of each file
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run0.npz", "run1.npz"]
+
+
+def test_stale_temporaries_are_removed_but_a_live_writers_is_kept(tmp_path):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    done = subprocess.Popen([sys.executable, "-c", "pass"])
+    done.wait()  # a writer that no longer runs
+    dead = tmp_path / f"cell_force.png.{done.pid}-0123456789ab.tmp.png"
+    live = tmp_path / f"cell_force.png.{os.getpid()}-0123456789ab.tmp.png"
+    other = tmp_path / "notes.txt.tmp"  # not ours: left alone
+    for p in (dead, live, other):
+        p.write_bytes(b"x")
+        os.utime(p, (time.time() - 60, time.time() - 60))
+    assert io.clean_stale_temporaries(tmp_path) == [dead]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, other.name])
+    very_old = time.time() - 2 * io.STALE_AFTER_S
+    os.utime(live, (very_old, very_old))
+    assert io.clean_stale_temporaries(tmp_path) == [live]
