@@ -7,7 +7,7 @@ from jaxseep.cli._common import positive_float, print_json, report
 
 def _three_particle(args) -> int:
     from jaxseep import analytic
-    from jaxseep.dem import three_particle_seepage
+    from jaxseep.dem import SimulationError, three_particle_seepage
 
     if not (0 < args.rtol < 0.1):
         raise ValueError(f"--rtol must lie in (0, 0.1), got {args.rtol}")
@@ -15,7 +15,13 @@ def _three_particle(args) -> int:
                                                  rp=args.rp), args.law)
     if not bool(exact.converged):
         raise ValueError("the analytic solver did not converge for these parameters")
-    m = three_particle_seepage(args.kmp, args.kmm, args.rm, args.rp, args.law, rtol=args.rtol)
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be a positive integer, got {args.max_steps}")
+    try:
+        m = three_particle_seepage(args.kmp, args.kmm, args.rm, args.rp, args.law,
+                                   rtol=args.rtol, max_steps=args.max_steps)
+    except SimulationError as err:  # names the API's max_steps: say the option
+        raise ValueError(f"{err} (--max-steps, now {args.max_steps})") from None
     analytic_force = float(exact.force)
     out = {
         "law": args.law,
@@ -67,5 +73,7 @@ def register(subparsers) -> None:
                    help="contact law: linear (15) or hertz (17) (default: linear)")
     p.add_argument("--rtol", type=positive_float("rtol"), default=1e-3,
                    help="relative width of the final force bracket (default 1e-3)")
+    p.add_argument("--max-steps", type=int, default=400_000,
+                   help="time steps one load hold may take to settle or seep (default 400000)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_three_particle)
