@@ -15,6 +15,7 @@ reaches 1 before the seepage is listed under ``no_crossing`` and left out of the
 from __future__ import annotations
 
 import argparse
+import json
 import math
 
 import numpy as np
@@ -25,27 +26,41 @@ NAME = "pretension_margin"
 RATIOS = (0.0445, 0.0593, 0.0667, 0.0711, 0.0741, 0.0762)
 
 
+EPS_MAX = 0.7  # the end of the compression protocol
+
+
 def table(rows):
+    """Per margin (``touching``: before, ``pretension``: after) and reduction (``softmax``: the
+    smooth proxy, ``max``: the largest ratio): per ratio the crossings against ε*, and the mean
+    absolute error over the runs that crossed (``mean_abs_error``) and over all runs with a run
+    that never crossed counted at the protocol's end, ε = 0.7 (``mean_abs_error_all``)."""
     out = {}
     for which in ("touching", "pretension"):
-        per_ratio, errs = [], []
-        for ratio in RATIOS:
-            rs = [r for r in rows if r["kmp_ratio"] == ratio and r.get("eps_star") is not None]
-            pairs = [(r[f"eps_margin_{which}"], r["eps_star"]) for r in rs]
-            e = [m - s for m, s in pairs if m is not None]
-            errs += e
-            per_ratio.append(dict(
-                kmp_ratio=ratio, seeds=[r["seed"] for r in rs],
-                eps_star=[s for _, s in pairs], eps_margin=[m for m, _ in pairs],
-                eps_star_mean=_mean([s for _, s in pairs]),
-                eps_margin_mean=_mean([m for m, _ in pairs if m is not None]),
-                no_crossing=sum(m is None for m, _ in pairs),
-                mean_abs_error=_mean(np.abs(e)) if e else None,
-                mean_error=_mean(e) if e else None))
-        means = [p["eps_margin_mean"] for p in per_ratio if p["eps_margin_mean"] is not None]
-        out[which] = dict(per_ratio=per_ratio, mean_abs_error=_mean(np.abs(errs)) if errs else None,
-                          mean_error=_mean(errs) if errs else None, n=len(errs),
-                          trend_rises=bool(len(means) > 1 and means[-1] > means[0]))
+        for red, suffix in (("softmax", ""), ("max", "_max")):
+            per_ratio, errs, errs_all = [], [], []
+            for ratio in RATIOS:
+                rs = [r for r in rows if r["kmp_ratio"] == ratio and r.get("eps_star") is not None]
+                pairs = [(r[f"eps_margin_{which}{suffix}"], r["eps_star"]) for r in rs]
+                e = [m - s for m, s in pairs if m is not None]
+                e_all = [(EPS_MAX if m is None else m) - s for m, s in pairs]
+                errs += e
+                errs_all += e_all
+                per_ratio.append(dict(
+                    kmp_ratio=ratio, seeds=[r["seed"] for r in rs],
+                    eps_star=[s for _, s in pairs], eps_margin=[m for m, _ in pairs],
+                    eps_star_mean=_mean([s for _, s in pairs]),
+                    eps_margin_mean=_mean([m for m, _ in pairs if m is not None]),
+                    no_crossing=sum(m is None for m, _ in pairs),
+                    margin_peak_before_seepage=[r[f"margin_{which}_peak"] for r in rs],
+                    mean_abs_error=_mean(np.abs(e)) if e else None,
+                    mean_abs_error_all=_mean(np.abs(e_all)) if e_all else None))
+            means = [p["eps_margin_mean"] for p in per_ratio if p["eps_margin_mean"] is not None]
+            out[f"{which}_{red}"] = dict(
+                per_ratio=per_ratio, mean_abs_error=_mean(np.abs(errs)) if errs else None,
+                mean_abs_error_all=_mean(np.abs(errs_all)) if errs_all else None,
+                mean_error=_mean(errs) if errs else None, n_crossed=len(errs),
+                n_runs=len(errs_all),
+                trend_rises=bool(len(means) > 1 and means[-1] > means[0]))
     return out
 
 
@@ -57,9 +72,15 @@ def _mean(v):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(8)))
+    ap.add_argument("--summarize", action="store_true",
+                    help="rewrite the table from the rows already there, running nothing")
     a = ap.parse_args(argv)
-    from benchmarks._common import write_json
+    from benchmarks._common import RESULTS, write_json
 
+    if a.summarize:
+        rows = json.loads((RESULTS / f"{NAME}.json").read_text())["rows"]
+        write_json(NAME, _summary(rows))
+        return
     rows = grid(NAME, a.seeds, RATIOS, also=(MEASURE,), summary=_summary)
     write_json(NAME, _summary(rows))
 
