@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from jaxseep.cli._common import positive_float, print_json, report
@@ -36,7 +37,8 @@ def _figures(args) -> int:
     from jaxseep.plots import save_figures
 
     start = time.perf_counter()
-    written = save_figures(args.out, only=only, fmt=args.format, dpi=args.dpi, palette=args.palette)
+    written = save_figures(args.out, only=only, fmt=args.format, dpi=args.dpi,
+                           palette=args.palette, title=args.title)
     total = time.perf_counter() - start
     if args.json:
         print_json(report("figures", args, {
@@ -64,5 +66,8 @@ def register(subparsers) -> None:
                    help="resolution of PNG files (default 300)")
     p.add_argument("--palette", action="store_true",
                    help="128-colour palette PNGs, ~4x smaller (used for docs/figures)")
+    p.add_argument("--title", action=argparse.BooleanOptionalAction, default=True,
+                   help="the figure titles ('Fig. N: ...') (default: yes; --no-title for a "
+                   "caption of one's own)")
     p.add_argument("--json", action="store_true", help="print the files written as JSON")
     p.set_defaults(func=_figures)

@@ -218,7 +218,10 @@ def _write_files(args, result, output) -> dict:
         matplotlib.use("Agg")
         from jaxseep.dem.io import atomic_path
 
-        fig = result.plot(output)
+        style = {"title": args.title}
+        if not args.dem:
+            style.update(units=args.units or "SI", law=args.law or "linear", pore=args.pore)
+        fig = result.plot(output, **style)
         with atomic_path(args.out) as tmp:
             fig.savefig(tmp, format=str(args.out).rsplit(".", 1)[-1], dpi=args.dpi)
         files["plot"] = str(args.out)
@@ -458,7 +461,7 @@ def register(subparsers) -> None:
                    help="accepted for old scripts: the cells of seeds that are neither shipped "
                    "nor cached are always initialised (and cached) first, with a message")
     d.add_argument("--quiet", action="store_true",
-                   help="no progress bar (--init-missing, fanned-out members)")
+                   help="no progress bar (cells initialised, fanned-out members)")
     f = p.add_argument_group(
         "DEM sweep: cores, processes, hosts (--dem; docs/scale.md)",
         "--strategy auto (default) fans the members out over the cores on CPU (one process "
@@ -494,6 +497,8 @@ def register(subparsers) -> None:
                    help="also write the tidy table (CSV) here, beside an --out plot")
     c.add_argument("--dpi", type=positive_float("dpi"), default=300.0,
                    help="resolution of a PNG plot (default 300)")
+    c.add_argument("--title", action=argparse.BooleanOptionalAction, default=True,
+                   help="a title above the plot: the law, pore and fixed values (default: yes)")
     c.add_argument("--json", action="store_true",
                    help="print one JSON object: axes, values (--dem: eps_star, eps_proxy, "
                    "eps_margin, seeped_before, steps per seed x ratio), fixed, devices "

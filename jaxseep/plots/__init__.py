@@ -37,8 +37,11 @@ FORMATS = ("png", "pdf", "svg")
 __all__ = ["FIGURES", "FORMATS", "branch_figure", "pore_figure", "save_figures"] + [f"fig{n}" for n in FIGURES]
 
 
-def save_figures(out_dir, only=None, fmt: str = "png", dpi: int = 100, palette: bool = False):
-    """Write ``figN.<fmt>`` for each figure number in ``only`` (default: all) into ``out_dir``.
+def save_figures(out_dir, only=None, fmt: str = "png", dpi: int = 300, palette: bool = False,
+                 title: bool = True):
+    """Write ``figN.<fmt>`` for each figure number in ``only`` (default: all) into ``out_dir``,
+    PNGs at ``dpi`` (default 300); ``title=False`` leaves out the figure titles ("Fig. N: ...",
+    for a caption of one's own; the panel letters stay).
 
     Files are rendered with the Agg canvas (or its PDF/SVG counterparts), whatever the
     interactive backend. ``palette=True`` re-encodes PNGs with a 128-colour palette (about 4x
@@ -60,6 +63,10 @@ def save_figures(out_dir, only=None, fmt: str = "png", dpi: int = 100, palette: 
     for n in numbers:
         start = time.perf_counter()
         fig = FIGURES[n]()
+        if not title and fig.get_suptitle():
+            text = fig.suptitle("")
+            text.set_visible(False)
+            text.set_in_layout(False)
         FigureCanvasAgg(fig)
         path = os.path.join(out_dir, f"fig{n}.{fmt}")
         fig.savefig(path, dpi=dpi, format=fmt)

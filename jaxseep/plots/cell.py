@@ -52,9 +52,12 @@ def draw_particles(ax, x, y, r, alive, n_membrane, *, values=None, cmap="Blues",
             continue
         ax.add_patch(Circle((x[i], y[i]), r[i], facecolor="red", edgecolor="darkred",
                             linewidth=1.2, zorder=5))
-        ax.annotate("seeped", (x[i], y[i]), xytext=(12, 12), textcoords="offset points",
-                    color="darkred", fontsize=8, arrowprops=dict(arrowstyle="->",
-                                                                 color="darkred"))
+        # the label in the axes' top-left corner, outside the round cell; an arrow to it
+        ax.annotate("seeped", (x[i], y[i]), xytext=(0.03, 0.95), textcoords="axes fraction",
+                    ha="left", va="top", color="darkred", fontsize=8, zorder=6,
+                    bbox=dict(boxstyle="round,pad=0.2", facecolor="white", edgecolor="none",
+                              alpha=0.8),
+                    arrowprops=dict(arrowstyle="->", color="darkred", linewidth=0.8))
     live = alive.copy()
     ax.set_xlim(float(np.min(x[live] - r[live])) - 1.0, float(np.max(x[live] + r[live])) + 1.0)
     ax.set_ylim(min(-0.5, float(np.min(y[live] - r[live])) - 0.5),
@@ -68,7 +71,9 @@ def snapshot(result, *, title=None, figsize=None):
     seepage, or at the end) or a :class:`~jaxseep.cell.Cell` (the initialised cell).
 
     The colour scale runs from the 2nd to the 99.5th percentile of the cytoplasm's contact
-    loads (darker: higher), so that the load pattern shows."""
+    loads [nN] (darker: higher), so that the load pattern shows; its bar is as tall as the
+    axes. ``title``: None for the default (the ratio, ε and the outcome), a string, or False
+    for none."""
     from jaxseep.cell import contact_load
 
     state = result.state
@@ -101,10 +106,12 @@ def snapshot(result, *, title=None, figsize=None):
     if plate is not None:
         ax.axhline(plate, color="k", linewidth=2.0)
         ax.set_ylim(-0.5, plate + 0.8)
-    fig.colorbar(pc, ax=ax, shrink=0.9, label="contact load [nN]\n(sum of |F| on particle)")
+    fig.set_layout_engine("compressed")  # equal aspect: the colour bar as tall as the axes
+    fig.colorbar(pc, ax=ax, label="contact load [nN]\n(sum of |F| on particle)", pad=0.02)
     ax.set_xlabel("x [µm]")
     ax.set_ylabel("y [µm]")
-    ax.set_title(label, fontsize=10)
+    if title is not False:
+        ax.set_title(label, fontsize=10)
     return fig
 
 

@@ -8,34 +8,85 @@ import numpy as np
 __all__ = ["sweep_figure"]
 
 
-def sweep_figure(result, output=None, ax=None, *, paper=None, **kwargs):
-    """The figure of :meth:`jaxseep.sweep.SweepResult.plot` (see there)."""
+#: Axis labels of the analytic sweep's parameters and outputs, and their dimensions.
+_NAMES = {"kmp": ("$k_{mp}$", "stiffness"), "kmm": ("$k_{mm}$", "stiffness"),
+          "rm": ("$R_m$", "length"), "rp": ("$R_p$", "length"),
+          "force": ("max $F_{seep}$", "force"), "y": ("$Y$ at the maximum", "length"),
+          "a_mp": ("$a_{mp}$", "length"), "a_mm": ("$a_{mm}$", "length"),
+          "f_mp": ("$F_{mp}$", "force"), "f_resist": ("$F_{resist}$", "force"),
+          "cos_beta": (r"$\cos\beta$", None)}
+#: Unit of each dimension, per unit system of the inputs (as ``SweepResult.to_table``).
+_UNITS = {"SI": {"stiffness": "N/m$^2$", "length": "m", "force": "N"},
+          "um_nN": {"stiffness": "nN/µm$^2$", "length": "µm", "force": "nN"}}
+
+
+def _label(name: str, units: str) -> str:
+    text, dim = _NAMES.get(name, (name, None))
+    return f"{text} [{_UNITS[units][dim]}]" if dim else text
+
+
+def _log_ticks(axis) -> None:
+    """Decades as major ticks, and 2 and 5 too where the axis spans under two decades; minor
+    ticks unlabelled (the default labels them on short spans, and they overlap)."""
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
+
+    lo, hi = sorted(axis.get_view_interval())
+    short = hi / lo < 100.0
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0) if short else (1.0,)))
+    axis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def sweep_figure(result, output=None, ax=None, *, paper=None, units: str = "SI",
+                 title: bool = True, law=None, pore=None, **kwargs):
+    """The figure of :meth:`jaxseep.sweep.SweepResult.plot` (see there). Analytic sweeps:
+    ``units`` names the unit system of the inputs on the axes and the colour bar (``"SI"``:
+    N, m; ``"um_nN"``: nN, µm); ``title``: the law and the pore (``law``, ``pore``, when
+    given) and the fixed parameters above the axes (False: none)."""
+    from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
     if result.is_cell_sweep:
-        return _plot_cell_sweep(result, output or "eps_star", ax=ax, paper=paper, **kwargs)
+        return _plot_cell_sweep(result, output or "eps_star", ax=ax, paper=paper,
+                                title=title, **kwargs)
+    if units not in _UNITS:
+        raise ValueError(f"units: expected 'SI' or 'um_nN', got {units!r}")
     output = output or "force"
     names = list(result.axes)
     data = np.asarray(result.values[output], dtype=float)
     if ax is None:  # a plain Figure, not registered with pyplot (shown once in notebooks)
-        fig = Figure(figsize=(5, 4), layout="constrained")
+        fig = Figure(figsize=(5.2, 4), layout="constrained")
         ax = fig.add_subplot()
     else:
         fig = ax.figure
     if len(names) == 1:
         ax.loglog(result.axes[names[0]], data, **kwargs)
-        ax.set_xlabel(names[0])
-        ax.set_ylabel(output)
+        ax.set_xlabel(_label(names[0], units))
+        ax.set_ylabel(_label(output, units))
+        _log_ticks(ax.yaxis)
     elif len(names) == 2:
         x, y = result.axes[names[1]], result.axes[names[0]]
-        mesh = ax.pcolormesh(x, y, np.log10(data), shading="auto", **kwargs)
+        positive = data[np.isfinite(data) & (data > 0)]
+        norm = LogNorm(positive.min(), positive.max()) if positive.size else None
+        mesh = ax.pcolormesh(x, y, np.where(data > 0, data, np.nan), shading="auto",
+                             norm=norm, **kwargs)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel(names[1])
-        ax.set_ylabel(names[0])
-        fig.colorbar(mesh, ax=ax, label=f"log10 {output}")
+        ax.set_xlabel(_label(names[1], units))
+        ax.set_ylabel(_label(names[0], units))
+        _log_ticks(ax.yaxis)
+        fig.colorbar(mesh, ax=ax, label=_label(output, units), fraction=0.05, pad=0.03,
+                     aspect=25)
     else:
         raise ValueError(f"output: can plot one or two swept axes, this sweep has {len(names)}")
+    _log_ticks(ax.xaxis)
+    if title:
+        bits = [f"{law} law" if law else None,
+                f"pore of {pore} membrane particles" if pore and pore != 2 else None]
+        for k, v in result.fixed.items():
+            if k in _NAMES:
+                bits.append(f"{_NAMES[k][0]} = {v:.3g} {_UNITS[units][_NAMES[k][1]]}")
+        ax.set_title(", ".join(b for b in bits if b), fontsize=9)
     return fig
 
 
@@ -45,7 +96,7 @@ def _default_cell_digest() -> str:
     return CellConfig().digest()[:16]
 
 
-def _plot_cell_sweep(result, output: str, ax=None, paper=None, **kwargs):
+def _plot_cell_sweep(result, output: str, ax=None, paper=None, title=True, **kwargs):
     """ε* (or a proxy) against kmp/kmm for a :func:`sweep_cell` result; see :meth:`SweepResult.plot`."""
     from jaxseep.plots.cell import eps_star_table
 
@@ -87,6 +138,7 @@ def _plot_cell_sweep(result, output: str, ax=None, paper=None, **kwargs):
         bits.append(f"{result.fixed['law']} law")
     if "plate_speed" in result.fixed:
         bits.append(f"plate {result.fixed['plate_speed']:g} µm/s")
-    ax.set_title("DEM sweep: " + ", ".join(bits), fontsize=9)
+    if title:
+        ax.set_title("DEM sweep: " + ", ".join(bits), fontsize=9)
     ax.legend(fontsize=7, ncol=2 if len(seeds) > 3 else 1)
     return fig
