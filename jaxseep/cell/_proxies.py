@@ -45,6 +45,18 @@ neighbours and touches more than two membrane particles; the ring next to a gap 
 as the problem of docs/theory.md §1 assumes. It can therefore reach 1 earlier or later than ``ε*``, or not
 at all (``eps_margin`` = NaN, ``margin_max`` < 1): the notebook measures how well it predicts.
 
+**Smoothed first failure** ``eps_smooth`` (``ε_τ``): the expected ``ε`` of the first failure when
+each check's indicator carries logistic noise of scale ``τ`` (``smooth_temperature`` [µm]): the
+gap holds at check ``j`` with probability ``σ(g_j / τ)``, so the cell survives the first ``k``
+checks with probability ``S_k = Π_{j≤k} σ(g_j / τ)`` and ``ε_τ = Σ_k Δε S_k`` (``Δε`` the
+strain of an interval), summed over the checks before the exact detector fires (an exact seepage
+is a certain failure). It lies below the exact ``ε*`` and tends to it, to the check resolution,
+as ``τ -> 0``; for ``τ > 0`` every interval in which a probe comes within about ``τ`` of its
+gap line lowers it, so a near miss in one packing counts in proportion to how near it was: the
+smoothing acts on *which* site fails, the part of the ensemble derivative that a per-trajectory
+event time cannot see. It is differentiated through the run like the other proxies (a cell that
+seeps before the plate moves has ``ε_τ = 0``, flagged by ``seeped_before``).
+
 **Leak proxy** ``leak``: a smooth count of cytoplasm centres outside the membrane,
 ``Σ_i σ(-Y_i / T_leak)`` over the active cytoplasm particles (``σ`` the logistic function),
 recorded at every check; :func:`leak_proxy` evaluates it on a state, and the trace gives it at
@@ -114,11 +126,13 @@ class ProxyConfig:
     - ``temperature`` [µm]: of the soft minimum of ``Y`` (event-time proxy).
     - ``margin_temperature`` (dimensionless): of the softmax over the probes' force ratios.
     - ``leak_temperature`` [µm]: of the logistic count of the leak proxy.
+    - ``smooth_temperature`` [µm]: the noise scale ``τ`` of the smoothed first failure.
     """
 
     temperature: float = 0.01
     margin_temperature: float = 0.02
     leak_temperature: float = 0.01
+    smooth_temperature: float = 0.01
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -287,6 +301,7 @@ class ProxyResult:
 
     - ``eps_event``: the event-time proxy (NaN if ``g`` never crossed 0 during the compression).
     - ``eps_margin``: the margin proxy (NaN if the force ratio never reached 1).
+    - ``eps_smooth``: the smoothed first failure ``ε_τ`` (see the module docstring).
     - ``eps_exact``: the exact detector's ``ε*`` on the same trajectory (first check with a
       cytoplasm centre outside the membrane polygon; NaN if none).
     - ``seeped_before``: an exact seepage (or ``g <= 0``) during the relaxation.
@@ -301,6 +316,7 @@ class ProxyResult:
 
     eps_event: jax.Array
     eps_margin: jax.Array
+    eps_smooth: jax.Array
     eps_exact: jax.Array
     seeped_before: jax.Array
     margin_max: jax.Array
@@ -359,8 +375,8 @@ class _SeepedBefore(Observer):
 class SeepageProxies(Observer):
     """Observer of the compression: the event-time proxy (its indicator ``g`` after every step,
     with the gaps assigned at the last check, and its crossing inside the step), the margin
-    proxy and the exact detector at every check, and the leak proxy (see the module
-    docstring). ``ctx``: ``fmax`` (the probes' analytic maxima [nN]) and ``D`` [µm]. Records
+    proxy, the smoothed first failure and the exact detector at every check, and the leak proxy
+    (see the module docstring). ``ctx``: ``fmax`` (the probes' analytic maxima [nN]) and ``D`` [µm]. Records
     ``eps``, ``indicator``, ``margin``, ``leak``, ``exact`` and ``answered`` (both the
     event-time proxy and the exact detector have fired)."""
 
@@ -376,7 +392,7 @@ class SeepageProxies(Observer):
         zero = jnp.zeros((), dtype)
         gap = gap_signed_distances(state, nm)[0]
         return dict(gap=gap, g=g0, m=m0, eps=zero, eps0=zero, fe=false, eps_e=nan, fm=false,
-                    eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0)
+                    eps_m=nan, fx=false, eps_x=nan, mmax=m0, gmin=g0, log_s=zero, eps_s=zero)
 
     def step(self, c, ctx, scene, params, state):
         g = _softmin(*probe_distances(state, self.static.n_membrane, c["gap"]),
@@ -396,8 +412,13 @@ class SeepageProxies(Observer):
         leak = jnp.sum(jnp.where(active, jax.nn.sigmoid(-yline / static.proxy.leak_temperature),
                                  0.0))
         hit = ~c["fx"] & ex
+        # the smoothed first failure: survival through this check, summed while no exact event
+        log_s = c["log_s"] + jax.nn.log_sigmoid(c["g"] / static.proxy.smooth_temperature)
+        held = ~(c["fx"] | ex)
+        eps_s = c["eps_s"] + jnp.where(held, (c["eps"] - c["eps0"]) * jnp.exp(log_s), 0.0)
         c = dict(c, gap=gap, m=m, fm=fm, eps_m=eps_m, mmax=jnp.maximum(c["mmax"], m),
-                 fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]), eps0=c["eps"])
+                 fx=c["fx"] | ex, eps_x=jnp.where(hit, c["eps"], c["eps_x"]), eps0=c["eps"],
+                 log_s=log_s, eps_s=eps_s)
         return c, dict(eps=c["eps"], indicator=c["g"], margin=m, leak=leak, exact=ex,
                        answered=c["fe"] & c["fx"])
 
@@ -454,7 +475,8 @@ def _chunks(static, carry, lo, hi, batched=False):
 def _result(carry, trace):
     loop = carry["loop"]
     c, nb = loop.observed[0], loop.nbrs
-    return ProxyResult(eps_event=c["eps_e"], eps_margin=c["eps_m"], eps_exact=c["eps_x"],
+    return ProxyResult(eps_event=c["eps_e"], eps_margin=c["eps_m"], eps_smooth=c["eps_s"],
+                       eps_exact=c["eps_x"],
                        seeped_before=carry["before"], margin_max=c["mmax"],
                        indicator_min=c["gmin"], flags=loop.flags, intervals=loop.count,
                        max_count=nb.max_count, max_cell=nb.max_cell, max_half=nb.max_half,
@@ -502,7 +524,7 @@ def _outputs(static, kind, names, windowed, values, params, state, extra, bound)
     else:
         res, carry = _run_full(static, params, state, theta, bound)
         aux = (res, carry) if kind == "plain" else res
-    return jnp.stack([res.eps_event, res.eps_margin]), aux
+    return jnp.stack([res.eps_event, res.eps_margin, res.eps_smooth]), aux
 
 
 @functools.partial(jax.jit, static_argnames=("static", "kind", "names", "windowed"))
@@ -510,7 +532,8 @@ def _program(params, state, extra, values, bound, *, static, kind, names, window
     """One compiled program per (setup, mode, parameter names, full run or window), by jit's
     own cache. Full: ``extra`` is None and ``bound`` the last chunk; window: ``extra`` the carry
     and ``bound`` the first chunk. Plain programs return the result (and, full, the carry),
-    the others ``(result, jac)`` with ``jac`` of shape ``(2, n_params)``."""
+    the others ``(result, jac)`` with ``jac`` of shape ``(3, n_params)`` (rows: event-time,
+    margin, smoothed first failure)."""
     outputs = functools.partial(_outputs, static, kind, names, windowed)
     if kind == "plain":
         return outputs(values, params, state, extra, bound)[1]
@@ -525,7 +548,8 @@ def _program(params, state, extra, values, bound, *, static, kind, names, window
 
         def jac(*a):
             d, res = grad(*a)
-            return tuple(jnp.stack([v, jnp.full_like(v, jnp.nan)]) for v in d), res
+            nan = jnp.full_like(d[0], jnp.nan)
+            return tuple(jnp.stack([v, nan, nan]) for v in d), res
     else:
         raise ValueError(f"mode: expected 'forward' or 'reverse', got {kind!r}")
     d, res = jac(values, params, state, extra, bound)  # d: tuple over names of (2,)
@@ -644,7 +668,8 @@ def eps_proxy(cell, kmp_ratio: Optional[float] = None, **kw) -> float:
 @dataclasses.dataclass(frozen=True)
 class GradResult:
     """:func:`eps_proxy_grad`: ``eps_proxy`` (event-time proxy) and ``d_eps_proxy`` (dict name ->
-    derivative), ``eps_margin`` and ``d_eps_margin`` likewise, ``eps_exact`` (the exact detector
+    derivative), ``eps_margin`` and ``d_eps_margin`` likewise, ``eps_smooth`` and
+    ``d_eps_smooth`` (the smoothed first failure ``ε_τ``) likewise, ``eps_exact`` (the exact detector
     on the same trajectory), ``values`` (the point), ``mode``, ``clipped`` (names whose
     derivative was clipped), ``wall_time_s``, ``result`` (the :class:`ProxyResult`)."""
 
@@ -652,6 +677,8 @@ class GradResult:
     d_eps_proxy: Dict[str, float]
     eps_margin: float
     d_eps_margin: Dict[str, float]
+    eps_smooth: float
+    d_eps_smooth: Dict[str, float]
     eps_exact: float
     values: Dict[str, float]
     mode: str
@@ -667,6 +694,8 @@ class GradResult:
                 "d_eps_proxy": {k: num(v) for k, v in self.d_eps_proxy.items()},
                 "eps_margin": num(self.eps_margin),
                 "d_eps_margin": {k: num(v) for k, v in self.d_eps_margin.items()},
+                "eps_smooth": num(self.eps_smooth),
+                "d_eps_smooth": {k: num(v) for k, v in self.d_eps_smooth.items()},
                 "eps_exact_same_run": num(self.eps_exact), "grad_mode": self.mode,
                 "grad_values": self.values, "grad_clipped": list(self.clipped),
                 "grad_wall_time_s": self.wall_time_s}
@@ -675,16 +704,16 @@ class GradResult:
 def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"), *,
                    theta: Optional[Dict[str, float]] = None, mode: str = "forward",
                    window: Optional[int] = None, clip: Optional[float] = None) -> GradResult:
-    """The event-time and margin proxies of ``setup`` and their derivatives with respect to the
-    parameters ``wrt`` (Params fields, ``rm``, ``rp``) at the setup's values (or ``theta``),
-    through the whole relaxation + compression scan. ``mode``: ``"forward"`` (``jacfwd``, memory
-    flat in steps) or ``"reverse"`` (one backward pass through checkpointed chunks, for many
-    parameters; the event-time proxy only, ``d_eps_margin`` is NaN). ``clip``: bound the
-    elasticities ``|d log ε / d log θ|`` at ``clip`` (a remedy for exploding gradients; the
-    clipped names are reported). ``window``: differentiate only the last ``window`` chunks
-    before the event (chunked truncation, see the module docstring): a first plain run finds the
-    chunk of the crossing, the second runs the windowed proxy there (``cut`` reported in
-    ``values``)."""
+    """The event-time, margin and smoothed-first-failure proxies of ``setup`` and their
+    derivatives with respect to the parameters ``wrt`` (Params fields, ``rm``, ``rp``) at the
+    setup's values (or ``theta``), through the whole relaxation + compression scan. ``mode``:
+    ``"forward"`` (``jacfwd``, memory flat in steps) or ``"reverse"`` (one backward pass through
+    checkpointed chunks, for many parameters; the event-time proxy only, ``d_eps_margin`` and
+    ``d_eps_smooth`` are NaN). ``clip``: bound the elasticities ``|d log ε / d log θ|`` of the
+    event-time proxy at ``clip`` (a remedy for exploding gradients; the clipped names are
+    reported). ``window``: differentiate only the last ``window`` chunks before the event
+    (chunked truncation, see the module docstring): a first plain run finds the chunk of the
+    crossing, the second runs the windowed proxy there (``cut`` reported in ``values``)."""
     if mode not in ("forward", "reverse"):
         raise ValueError(f"mode: expected 'forward' or 'reverse', got {mode!r}")
     t0 = _time.perf_counter()
@@ -709,6 +738,7 @@ def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"),
     values["cut"] = cut
     d_e = {n: float(jac[0, i]) for i, n in enumerate(names) if n in wrt}
     d_m = {n: float(jac[1, i]) for i, n in enumerate(names) if n in wrt}
+    d_s = {n: float(jac[2, i]) for i, n in enumerate(names) if n in wrt}
     clipped = []
     eps_e = float(res.eps_event)
     if clip is not None:
@@ -718,7 +748,8 @@ def eps_proxy_grad(setup: ProxySetup, wrt: Sequence[str] = ("kmp", "kmm", "rm"),
                 d_e[n] = math.copysign(bound, d_e[n])
                 clipped.append(n)
     return GradResult(eps_proxy=eps_e, d_eps_proxy=d_e, eps_margin=float(res.eps_margin),
-                      d_eps_margin=d_m, eps_exact=float(res.eps_exact), values=values, mode=mode,
+                      d_eps_margin=d_m, eps_smooth=float(res.eps_smooth), d_eps_smooth=d_s,
+                      eps_exact=float(res.eps_exact), values=values, mode=mode,
                       clipped=tuple(clipped), wall_time_s=_time.perf_counter() - t0, result=res)
 
 

@@ -103,6 +103,18 @@ def test_windowed_forward_gradient_matches_finite_differences(setup, fwd):
         lo = P.run_proxies(setup, dict(pt, **{name: pt[name] - h}), theta0=pt, cut=cut)
         fd = (float(hi.eps_event) - float(lo.eps_event)) / (2 * h)
         assert fd == pytest.approx(fwd.d_eps_proxy[name], rel=0.05), name
+        fd = (float(hi.eps_smooth) - float(lo.eps_smooth)) / (2 * h)
+        assert fd == pytest.approx(fwd.d_eps_smooth[name], rel=0.05, abs=1e-6), name
+
+
+def test_smoothed_first_failure_lies_below_the_exact_eps_star_and_tends_to_it(cell, base):
+    x = float(base.eps_exact)
+    assert 0.0 < float(base.eps_smooth) <= x
+    sharp = P.proxy_setup(cell, RATIO, proxy=P.ProxyConfig(smooth_temperature=1e-5), **KW)
+    res = P.run_proxies(sharp)
+    assert float(res.eps_exact) == x  # the noise scale changes no trajectory
+    assert x - 2 * sharp.eps_per_interval <= float(res.eps_smooth) <= x
+    assert float(res.eps_smooth) >= float(base.eps_smooth)  # less noise, later failure
 
 
 @pytest.mark.slow
