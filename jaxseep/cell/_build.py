@@ -15,6 +15,7 @@ from typing import Callable, Optional
 import jax.numpy as jnp
 import numpy as np
 
+from jaxseep.cell import _build3d
 from jaxseep.cell._config import CellConfig, cell_params, cell_scene, float_dtype
 from jaxseep.cell._measure import measure
 from jaxseep.dem import (CYTOPLASM, MEMBRANE, SimulationError, cast_floats, check_time_step,
@@ -146,7 +147,14 @@ def _divide(config: CellConfig, state, angle):
 
 
 def _snapshot(state):
-    return tuple(np.asarray(a) for a in (state.pos[0], state.pos[1], state.radius, state.alive))
+    return tuple(np.asarray(a) for a in (*state.pos, state.radius, state.alive))
+
+
+def _division_radius(config: CellConfig) -> float:
+    """Radius at which a cytoplasm particle has twice its initial area (2D) or volume (3D)."""
+    if config.dim == 3:
+        return _build3d.division_radius(config)
+    return config.r_cytoplasm0 * math.sqrt(2.0)
 
 
 def _advance(scene, params, state, seconds, chunk, progress=None, label=""):
@@ -182,12 +190,14 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
         raise ValueError(f"seed: must be a non-negative integer, got {seed!r}")
     dt_float = float_dtype(dtype)
     t0 = _time.perf_counter()
-    state, angle = _initial_state(config, int(seed))
+    make_initial = _build3d.initial_state_3d if config.dim == 3 else _initial_state
+    state, angle = make_initial(config, int(seed))
     state = cast_floats(state, dt_float)
     stages = {"placed": _snapshot(state)}
     scene = cell_scene(config, state.replace(radius_target=jnp.maximum(
         state.radius_target, config.rp)), growth=True)
-    dr_total = (config.r_cytoplasm0 * math.sqrt(2.0) - config.r_cytoplasm0) + (
+    r_division = _division_radius(config)
+    dr_total = (r_division - config.r_cytoplasm0) + (
         config.rp - config.r_cytoplasm0)
     rate = dr_total / config.growth_time
     params = cell_params(config, growth_rate=rate)
@@ -195,8 +205,12 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
     chunk = 500
     steps = 0
     nm = config.n_membrane
-    s0 = 2.0 * config.ring_radius * math.sin(math.pi / nm)  # initial centre spacing
-    t_grow1 = (config.r_cytoplasm0 * (math.sqrt(2.0) - 1.0)) / rate
+    if config.dim == 3:
+        s0 = _build3d.initial_spacing_3d(config)  # mean initial centre spacing
+        t_grow1 = (r_division - config.r_cytoplasm0) / rate
+    else:
+        s0 = 2.0 * config.ring_radius * math.sin(math.pi / nm)  # initial centre spacing
+        t_grow1 = (config.r_cytoplasm0 * (math.sqrt(2.0) - 1.0)) / rate
     t_grow2 = (config.rp - config.r_cytoplasm0) / rate
     t_ramp = config.growth_time  # the rest length reaches bond_rest when growth ends
     dt = float(params.dt)
@@ -220,10 +234,11 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
 
     state = ramped(state, t_grow1, "growth")
     r_c = np.asarray(state.radius)[nm:nm + config.n_cytoplasm]
-    if not np.allclose(r_c, config.r_cytoplasm0 * math.sqrt(2.0)):
+    if not np.allclose(r_c, r_division):
         raise SimulationError("initialise_cell: growth did not reach the division size")
     stages["grown"] = _snapshot(state)
-    state = cast_floats(_divide(config, state, angle), dt_float)
+    divide = _build3d.divide_3d if config.dim == 3 else _divide
+    state = cast_floats(divide(config, state, angle), dt_float)
     stages["divided"] = _snapshot(state)
     state = ramped(state, float(state.time) + t_grow2, "growth after division")
     state = state.replace(bond_rest=jnp.full_like(state.bond_rest, config.bond_rest))
@@ -232,9 +247,9 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
     steps += n
     stages["fully grown"] = _snapshot(state)
     # set the cell on the base, then let the membrane adhere
-    x, y = state.pos
-    lift = float(jnp.min(y[:nm] - state.radius[:nm]))
-    state = state.replace(pos=(x, y - lift))
+    up = state.pos[-1]  # the wall's normal: y in 2D, z in 3D
+    lift = float(jnp.min(up[:nm] - state.radius[:nm]))
+    state = state.replace(pos=(*state.pos[:-1], up - lift))
     params = params.replace(adhesion_k=config.adhesion_k, growth_rate=0.0)
     scene, state, n = _advance(scene, params, state, config.settle_time, chunk, progress,
                                "adhesion")

@@ -162,7 +162,7 @@ def prepare(cell: Cell, kmp_ratio, law=None, dt=None, theta=None):
         params, state = apply_theta(params, state, nm, theta)
     scene = cell_scene(config, state, growth=False)
     check_time_step(scene, params, state)
-    top = float(jnp.max(state.pos[1][:nm] + state.radius[:nm]))
+    top = float(jnp.max(state.pos[-1][:nm] + state.radius[:nm]))  # along the wall normal
     params = params.replace(plate_y0=top, plate_speed=0.0)
     return config, scene, params, state
 

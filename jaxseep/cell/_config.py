@@ -27,6 +27,14 @@ PAPER_TABLE = {0.0445: 0.22, 0.0593: 0.46, 0.0667: 0.49, 0.0711: 0.54, 0.0741: 0
 #: Seeds whose default cells ship as package data (``jaxseep/data``).
 DEFAULT_SEEDS = tuple(range(8))
 
+#: The default 3D cell (CellConfig.sphere(); docs/cell.md, "The 3D cell" says why).
+_SPHERE = dict(n_membrane=642, ring_radius=3.0, n_cytoplasm=192, bond_rest=0.29,
+               density=4.3e-3, membrane_mobility=0.03, growth_time=100.0, relax_time=20.0,
+               settle_time=20.0)
+#: What the reduced 3D cell (CellConfig.small(dim=3)) changes of it.
+_SPHERE_SMALL = dict(n_membrane=162, ring_radius=1.5, n_cytoplasm=24, growth_time=40.0,
+                     relax_time=10.0, settle_time=10.0)
+
 FORMAT = 1  #: version of the cell recipe and files (part of every digest)
 _FAR = 1.0e4  # µm: position of a boundary that is switched off
 
@@ -75,15 +83,18 @@ class CellConfig:
     growth_time: float = 150.0
     relax_time: float = 40.0
     settle_time: float = 40.0
+    dim: int = 2
 
     def __post_init__(self):
+        if self.dim not in (2, 3) or not isinstance(self.dim, (int, np.integer)):
+            raise ValueError(f"dim: a cell is 2D (a ring) or 3D (an icosphere), got {self.dim!r}")
         for name in ("n_membrane", "n_cytoplasm"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or v < 3:
                 raise ValueError(f"{name}: must be an integer >= 3, got {v!r}")
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("n_membrane", "n_cytoplasm", "law") or v is None:
+            if f.name in ("n_membrane", "n_cytoplasm", "law", "dim") or v is None:
                 continue
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{f.name}: must be positive and finite, got {v!r}")
@@ -92,15 +103,28 @@ class CellConfig:
             raise ValueError(f"rp: must exceed r_cytoplasm0 ({self.r_cytoplasm0}), got {self.rp}")
         if self.ring_radius <= 2 * (self.rm + self.r_cytoplasm0):
             raise ValueError(f"ring_radius: too small for the particles, got {self.ring_radius}")
+        if self.dim == 3:
+            from jaxseep.cell._mesh import icosphere_subdivisions
+            icosphere_subdivisions(self.n_membrane)  # ValueError naming n_membrane
 
     @classmethod
     def small(cls, **changes) -> "CellConfig":
         """A reduced cell for tests and quick looks: 60 membrane particles on a 5.8 µm circle
-        and 68 -> 136 cytoplasm particles (the paper's ratios n_c / n_m^2 and R / n_m)."""
+        and 68 -> 136 cytoplasm particles (the paper's ratios n_c / n_m^2 and R / n_m).
+        ``small(dim=3)``: the reduced 3D cell (:meth:`sphere` with 162 membrane particles)."""
+        if changes.get("dim", 2) == 3:
+            return cls.sphere(**{"n_membrane": 162, **_SPHERE_SMALL, **changes})
         base = dict(n_membrane=60, ring_radius=5.8, n_cytoplasm=68, growth_time=60.0,
                     relax_time=20.0, settle_time=20.0)
         base.update(changes)
         return cls(**base)
+
+    @classmethod
+    def sphere(cls, **changes) -> "CellConfig":
+        """The default 3D cell (docs/cell.md, "The 3D cell"): a membrane of 642 particles on an
+        icosphere, 3D growth and division, the same radii, stiffness ratios, adhesion and plate;
+        the counts and a few chosen values scaled as docs/cell.md says."""
+        return cls(**{**_SPHERE, **changes, "dim": 3})
 
     def replace(self, **changes) -> "CellConfig":
         return dataclasses.replace(self, **changes)
@@ -114,8 +138,12 @@ class CellConfig:
         return dataclasses.asdict(self)
 
     def digest(self) -> str:
-        """SHA-256 of the recipe (and the cell format version): the cache key."""
-        text = json.dumps({"format": FORMAT, **self.as_dict()}, sort_keys=True)
+        """SHA-256 of the recipe (and the cell format version): the cache key. ``dim = 2``
+        is left out, so that the 2D cells keep the digests they had before ``dim`` existed."""
+        fields = self.as_dict()
+        if fields["dim"] == 2:
+            del fields["dim"]
+        text = json.dumps({"format": FORMAT, **fields}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -143,7 +171,10 @@ def cell_scene(config: CellConfig, state, *, growth: bool):
     neighbour table). The neighbour grid covers the initial ring with margins (wide enough for
     the flattened cell at ε = 0.7; particles outside it are clipped into the border cells, which
     stays exact)."""
-    spec = NeighborSpec.for_state(state, capacity=24, cell_capacity=12)  # grown on overflow
+    if state.dim == 2:
+        spec = NeighborSpec.for_state(state, capacity=24, cell_capacity=12)  # grown on overflow
+    else:  # sized for the grown, overlapped 3D packing (each overflow costs a compilation)
+        spec = NeighborSpec.for_state(state, capacity=64, cell_capacity=24, half_capacity=40)
     return make_scene(state, law=config.law, integrator="verlet", neighbors=spec, drag=True,
                       bonds=True, wall=True, plate=True, adhesion=True, growth=growth)
 

@@ -15,8 +15,13 @@ __all__ = ["measure", "contact_load"]
 
 
 def measure(config: CellConfig, state) -> dict:
-    """Geometry and stress signs of a cell state (numpy; see :class:`Cell`)."""
+    """Geometry and stress signs of a cell state (numpy; see :class:`Cell`); a 3D cell by
+    :func:`jaxseep.cell._build3d.measure_3d`."""
     from scipy.spatial import cKDTree
+
+    if config.dim == 3:
+        from jaxseep.cell._build3d import measure_3d
+        return measure_3d(config, state)
 
     nm = config.n_membrane
     x, y = (np.asarray(p) for p in state.pos)

@@ -89,8 +89,8 @@ def save_cell(path, cell) -> Path:
             "stages": list(cell.stages)}
     arrays = flatten_tree("state", cell.state)
     for k, name in enumerate(cell.stages):
-        x, y, r, alive = cell.stages[name]
-        arrays[f"stage{k}_xyr"] = np.stack([x, y, r]).astype(np.float32)
+        *coords, alive = cell.stages[name]  # x, y (, z), r
+        arrays[f"stage{k}_xyr"] = np.stack(coords).astype(np.float32)
         arrays[f"stage{k}_alive"] = np.asarray(alive, bool)
     return save_npz(path, "cell", meta, arrays)
 
@@ -114,7 +114,7 @@ def load_cell_file(path, *, config=None, seed: Optional[int] = None, dtype=None)
         stages = {}
         for k, name in enumerate(meta["stages"]):
             xyr = arrays[f"stage{k}_xyr"].astype(np.float64)
-            stages[name] = (xyr[0], xyr[1], xyr[2], arrays[f"stage{k}_alive"])
+            stages[name] = (*xyr, arrays[f"stage{k}_alive"])
         return Cell(config=cfg, seed=int(meta["seed"]), state=state, stages=stages,
                     steps=int(meta.get("steps", 0)), wall_time_s=0.0, **meta["summary"])
     except CheckpointError:
@@ -126,6 +126,9 @@ def load_cell_file(path, *, config=None, seed: Optional[int] = None, dtype=None)
 
 def _initial_state_like(cfg):
     """A state of the right structure, shapes and dtypes for ``cfg`` (no random placement)."""
+    if cfg.dim == 3:
+        from jaxseep.cell._build3d import state_like_3d
+        return state_like_3d(cfg), None
     nm, n = cfg.n_membrane, cfg.n
     zeros = np.zeros(n)
     ptype = np.concatenate([np.full(nm, MEMBRANE), np.full(n - nm, CYTOPLASM)])
