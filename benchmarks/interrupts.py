@@ -31,13 +31,19 @@ from benchmarks._common import log, results_dir, write_json
 
 CALIBRATE = ["calibrate", "--target-eps", "0.5", "--small", "--max-steps", "2", "--window",
              "1", "--plate-speed", "0.2"]
-CELL = ["cell", "--small", "--plate-speed", "0.2", "--quiet", "--json"]
+CELL = ["cell", "--small", "--plate-speed", "0.5", "--eps-max", "0.6", "--quiet", "--json"]
 
 
 def _jaxseep(args, **kw):
     env = dict(os.environ, JAX_PLATFORMS="cpu")
+    # as from a terminal: a background job inherits SIGINT ignored, and Python keeps it so
     return subprocess.Popen([sys.executable, "-m", "jaxseep", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, **kw)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_sigint_default,
+                            **kw)
+
+
+def _sigint_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _interrupt(args, at_s: float) -> dict:
@@ -77,8 +83,8 @@ def main(argv=None) -> int:
     done = [json.loads(x) for x in jsonl.read_text().splitlines()] if jsonl.exists() else []
     have = {d["try"] for d in done}
     rng = random.Random(args.seed)
-    plan = [("calibrate", i, rng.uniform(0.5, 150.0)) for i in range(n_cal)]
-    plan += [("cell", i, rng.uniform(0.5, 60.0)) for i in range(n_cell)]
+    plan = [("calibrate", i, rng.uniform(0.5, 100.0)) for i in range(n_cal)]
+    plan += [("cell", i, rng.uniform(0.5, 40.0)) for i in range(n_cell)]
     reference = next((d["eps_star"] for d in done if d["try"] == "cell-reference"), None)
     if reference is None:
         log("cell: the uninterrupted reference run")
@@ -129,7 +135,7 @@ def main(argv=None) -> int:
                                   f"/{len(cells)}",
         "cell_reference_eps_star": reference,
         "commands": {"calibrate": CALIBRATE, "cell": CELL + ["--checkpoint", "FILE"]},
-        "signal_window_s": {"calibrate": [0.5, 150.0], "cell": [0.5, 60.0]},
+        "signal_window_s": {"calibrate": [0.5, 100.0], "cell": [0.5, 40.0]},
         "per_try": tries,
     }
     path = write_json("interrupts", summary, quick=args.quick)

@@ -69,7 +69,7 @@ class _Interrupts:
                 return  # in the callback's bookkeeping: raised by check() after the step
             if callable(previous):
                 previous(signum, frame)
-            elif previous != signal.SIG_IGN:
+            else:  # SIG_DFL: the interpreter's default, KeyboardInterrupt
                 raise KeyboardInterrupt
         return handle
 
@@ -78,6 +78,9 @@ class _Interrupts:
         """Active for the duration of a calibration (the main thread only; nests)."""
         if threading.current_thread() is not threading.main_thread():
             yield
+            return
+        if self.depth == 0 and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+            yield  # Ctrl-C is ignored in this process (e.g. a background job): leave it so
             return
         self.depth += 1
         previous = None

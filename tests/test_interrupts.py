@@ -79,20 +79,26 @@ def test_sigint_inside_the_host_callback_raises_keyboard_interrupt_from_the_loop
     for name in ("load_cell", "proxy_setup", "theta_values", "eps_proxy_grad", "compress"):
         monkeypatch.setattr(jc, name, getattr(jc, name))  # restored after the test
     calls = stand_in.install(jc, on_call)
-    before = signal.getsignal(signal.SIGINT)
-    t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        calibrate.calibrate_eps_star(0.6, "kmp", max_steps=5, tol=1e-9)
-    assert len(calls) == 2
-    assert time.perf_counter() - t0 < 60.0  # the second evaluation was cut short
-    assert signal.getsignal(signal.SIGINT) is before  # the handler is put back
+    # Ctrl-C as in a terminal (a background job, e.g. CI, inherits it ignored)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            calibrate.calibrate_eps_star(0.6, "kmp", max_steps=5, tol=1e-9)
+        assert len(calls) == 2
+        assert time.perf_counter() - t0 < 60.0  # the second evaluation was cut short
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def _calibrate_subprocess(tmp_path, stuck):
     (tmp_path / "stand_in.py").write_text(STAND_IN)
     ready = tmp_path / "ready"
     script = textwrap.dedent(f'''
-        import sys
+        import signal, sys
+        # Ctrl-C as from a terminal (a background job, e.g. CI, inherits it ignored)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         sys.path.insert(0, {str(tmp_path)!r})
         import stand_in
         from jaxseep import cell

@@ -17,6 +17,11 @@ from jaxseep.cli._common import (check_cell_dt, check_kmp_ratio, init_message,
 
 
 def _calibrate(args) -> int:
+    with interrupt_watchdog():  # Ctrl-C: exit 130 within seconds, also in a long compiled call
+        return _calibrate_any(args)
+
+
+def _calibrate_any(args) -> int:
     if (args.target_force is None) == (args.target_eps is None):
         raise ValueError("give exactly one of --target-force (analytic) and --target-eps (DEM)")
     if args.target_eps is not None:
@@ -75,10 +80,9 @@ def _calibrate_eps(args) -> int:
     if args.dt is not None:
         kw["dt"] = args.dt
     init_message([args.seed], config)
-    with interrupt_watchdog():  # Ctrl-C: exit 130 within seconds, also in a long compiled call
-        cell = load_cell(args.seed, config)
-        r = calibrate_eps_star(args.target_eps, args.param, cell=cell, kmp_ratio=args.kmp_ratio,
-                               window=args.window, tol=args.tol, max_steps=args.max_steps, **kw)
+    cell = load_cell(args.seed, config)
+    r = calibrate_eps_star(args.target_eps, args.param, cell=cell, kmp_ratio=args.kmp_ratio,
+                           window=args.window, tol=args.tol, max_steps=args.max_steps, **kw)
     out = dict(r.as_dict(), seed=args.seed, small=bool(args.small),
                units={"kmp": "nN/um^2", "kmm": "nN/um^2"}[args.param],
                plate_speed=args.plate_speed)
