@@ -137,13 +137,13 @@ class _Appender:
         new = not path.exists() or path.stat().st_size == 0
         if not path.parent.is_dir():
             raise ValueError(f"table: folder {str(path.parent)!r} does not exist")
+        if not new:  # a line cut short at the end (a killed writer): drop it, that member reruns
+            with open(path, "rb+") as fh:
+                data = fh.read()
+                if not data.endswith(b"\n"):
+                    fh.truncate(data.rfind(b"\n") + 1)
         self.fh = open(path, "a")
-        if not new:  # a line cut short at the end: start on a fresh line
-            with open(path, "rb") as fh:
-                fh.seek(-1, os.SEEK_END)
-                if fh.read(1) != b"\n":
-                    self.fh.write("\n")
-        else:
+        if new or path.stat().st_size == 0:
             self._write({"format": TABLE_FORMAT, "function": _fn_name(fn)})
 
     def _write(self, row):
@@ -399,7 +399,10 @@ class Workers:
                 w = busy.pop(i)
                 if kind == "error":
                     text, exc = payload
-                    cause = pickle.loads(exc) if exc is not None else None
+                    try:
+                        cause = pickle.loads(exc) if exc is not None else None
+                    except Exception:  # noqa: BLE001 (its class is not importable here)
+                        cause = None
                     raise MemberError(i, members[i], text) from cause
                 results[i] = pickle.loads(payload)
                 if on_result is not None:

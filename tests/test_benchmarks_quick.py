@@ -77,3 +77,24 @@ def test_dem_ensemble_suite_tiny(tmp_path):
     assert row["plate_force_max_rel_diff_batched_vs_sequential"] < 1e-9
     assert row["plate_force_max_rel_diff_batched_shared_rebuild_vs_sequential"] < 1e-9
     assert "not measured" in data["gpu"] and res["machine"]["cores"] >= 1
+
+
+def test_gpu_script_tiny_on_cpu(tmp_path):
+    """benchmarks/gpu.py at its tiny size: both sections run and write their numbers."""
+    sys.path.insert(0, ROOT)
+    try:
+        from benchmarks import gpu
+    finally:
+        sys.path.remove(ROOT)
+    res = gpu.run(tiny=True, out_dir=tmp_path)
+    data = json.loads((tmp_path / "gpu.json").read_text())
+    assert data["tiny"] and data["backend"] == res["backend"]
+    assert "analytic_error" not in data and "dem_error" not in data, data
+    for row in data["analytic"]:
+        assert row["solves_per_s"] > 0 and row["converged"] == row["N"], row
+    dem = data["dem"]
+    assert [r["B"] for r in dem["rows"]] == [2] and dem["one_cell"]["flags"] == 0
+    for row in dem["rows"]:
+        assert row["flags_all_zero"] and row["cell_steps_per_s"] > 0, row
+        # member 0 of the batch is the single-cell run: the same steps from the same start
+        assert row["member0_position_max_rel_diff"] < 1e-12, row

@@ -82,3 +82,73 @@ def test_each_process_ran_its_share_and_a_rerun_skips_them(runs):
         assert json.loads(members[0]["key"])["kmp_ratio"] == (0.0593, 0.0762)[i]
     assert not table.exists()  # a single-process rerun found every member in the shards
     assert runs["resumed"]["values"] == runs["single"]["values"]
+
+
+# --- the fan-out machinery itself, on a function that costs nothing
+
+
+def test_workers_return_the_serial_results_in_member_order():
+    import math
+
+    from jaxseep.distribute import run_members
+
+    members = [float(x) for x in (9, 2, 7, 3, 5)]
+    # groups of one parity go to one worker while it has any: order still the members'
+    got = run_members(math.sqrt, members, workers=2, group=lambda m: int(m) % 2)
+    assert got == [math.sqrt(m) for m in members]  # bit for bit, in order
+
+
+def test_a_failing_member_raises_naming_it():
+    import math
+
+    from jaxseep.distribute import MemberError, run_members
+
+    with pytest.raises(MemberError, match="member 1") as info:
+        run_members(math.sqrt, [4.0, -1.0], workers=2)
+    assert isinstance(info.value.__cause__, ValueError)  # math domain error, from the worker
+
+
+def test_the_partial_table_skips_finished_members_and_a_cut_line(tmp_path):
+    from jaxseep.distribute import read_table, run_members
+
+    calls = []
+
+    def neg(x):
+        calls.append(x)
+        return -x
+
+    table = tmp_path / "t.jsonl"
+    assert run_members(neg, [1, 2, 3], workers=1, table=table) == [-1, -2, -3]
+    text = table.read_text()
+    table.write_text(text[:-9])  # the last append cut short, as by a killed process
+    calls.clear()
+    assert run_members(neg, [1, 2, 3, 4], workers=1, table=table) == [-1, -2, -3, -4]
+    assert calls == [3, 4]  # member 3's line was cut: it runs again, 1 and 2 do not
+    assert read_table(table) == {"1": -1, "2": -2, "3": -3, "4": -4}
+    with pytest.raises(ValueError, match="table"):
+        run_members(abs, [1], workers=1, table=table)  # another function's table
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--process-id", "2", "--num-processes", "2", "--coordinator", "127.0.0.1:1"],
+     "--process-id"),
+    (["--process-id", "0", "--num-processes", "2"], "--coordinator"),
+    (["--process-id", "0", "--num-processes", "2", "--coordinator", "host"], "--coordinator"),
+    (["--workers", "0"], "--workers"),
+    (["--strategy", "vmap", "--workers", "2"], "--workers"),
+    (["--partial", "/no/such/folder/t.jsonl"], "--partial"),
+])
+def test_bad_distribution_options_exit_2_naming_the_option(argv, option, monkeypatch, capsys):
+    import jaxseep.sweep
+    from jaxseep.cli import main
+
+    monkeypatch.setattr(jaxseep.sweep, "sweep_cell", lambda *a, **k: pytest.fail("the sweep ran"))
+    for name in ("JAXSEEP_PROCESS_ID", "JAXSEEP_NUM_PROCESSES", "JAXSEEP_COORDINATOR"):
+        monkeypatch.delenv(name, raising=False)
+    try:
+        rc = main(["sweep", "--dem", "--seed", "0", *argv])
+    except SystemExit as exc:
+        rc = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and option in err[-1], err
+    assert "Traceback" not in "\n".join(err)
