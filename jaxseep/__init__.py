@@ -13,7 +13,40 @@ __version__ = "0.1.0"
 _SUBPACKAGES = ("analytic", "calibrate", "cell", "contact", "dem", "distribute", "plots",
                 "sweep")
 
-__all__ = ["__version__", *_SUBPACKAGES]
+__all__ = ["__version__", "enable_compile_cache", *_SUBPACKAGES]
+
+
+def enable_compile_cache(path=None, *, min_compile_time_s: float = 0.0):
+    """Keep XLA's compiled programs on disk, so that a new process reuses them: the first
+    ``jaxseep.cell.compress`` of a process then skips most of its compilation (ratios in
+    ``benchmarks/results/first_run.json``). The CLI calls it on every run.
+
+    ``path``: the folder (created if missing; default ``$JAXSEEP_CACHE/xla``, else
+    ``~/.cache/jaxseep/xla``); programs that took at least ``min_compile_time_s`` [s] to compile
+    are kept (default 0, every one: a compression compiles a few large programs and a few
+    hundred small ones, whose compilations add up to about as much). A cache folder already
+    configured in jax (``jax_compilation_cache_dir``) is left alone when ``path`` is None. Returns the folder in use, as a :class:`pathlib.Path`. Call it
+    before the first compilation you want cached; ``ValueError`` naming ``min_compile_time_s``
+    if it is negative, ``OSError`` if the folder cannot be created."""
+    import math
+    from pathlib import Path
+
+    import jax
+
+    if not (math.isfinite(min_compile_time_s) and min_compile_time_s >= 0):
+        raise ValueError(f"min_compile_time_s: must be >= 0, got {min_compile_time_s}")
+    current = jax.config.jax_compilation_cache_dir
+    if path is None and current:
+        return Path(current)
+    if path is None:
+        from jaxseep.cell import cache_dir
+
+        path = cache_dir() / "xla"
+    folder = Path(path).expanduser()
+    folder.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_time_s))
+    return folder
 
 
 def __getattr__(name):

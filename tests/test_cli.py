@@ -132,3 +132,23 @@ def test_sweep_refuses_a_table_path_it_cannot_write(argv, option, capsys):
                  *argv]) == 2
     err = capsys.readouterr().err
     assert option in err and len(err.strip().splitlines()) == 1
+
+
+def test_enable_compile_cache_is_one_call_and_restores_cleanly(tmp_path):
+    import jax
+
+    import jaxseep
+
+    keys = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs")
+    before = {k: getattr(jax.config, k) for k in keys}
+    try:
+        folder = jaxseep.enable_compile_cache(tmp_path / "xla")
+        assert folder == tmp_path / "xla" and folder.is_dir()
+        assert jax.config.jax_compilation_cache_dir == str(folder)
+        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.0  # every program
+        assert jaxseep.enable_compile_cache() == folder  # a configured folder is kept
+        with pytest.raises(ValueError, match="min_compile_time_s"):
+            jaxseep.enable_compile_cache(tmp_path, min_compile_time_s=-1.0)
+    finally:
+        for k, v in before.items():
+            jax.config.update(k, v)
