@@ -124,7 +124,7 @@ def run_cli(argv):
 def _reference_force(argv):
     """max Fseep from mpmath for a ``max-force`` case, or None. Computed for the scaled
     problem (kmm = rm = 1: the force is kmm rm^2 times a function of kmp/kmm and rp/rm for
-    both laws), at 40 digits, else 120."""
+    both laws), at 40 digits, else 120, else 320 (kmp/kmm far from 1 needs them)."""
     import mpmath
 
     from jaxseep.analytic import reference
@@ -138,7 +138,7 @@ def _reference_force(argv):
     if pore != 2:
         return None
     n = 1.5 if vals.get("--law") == "hertz" else 1
-    for dps in (40, 120):
+    for dps in (40, 120, 320):
         try:
             with mpmath.workdps(dps):
                 g = reference.max_seepage(kw["kmp"] / kw["kmm"], 1, 1, kw["rp"] / kw["rm"], n=n,
