@@ -85,10 +85,32 @@ def main(argv=None):
     write_json(NAME, _summary(rows))
 
 
+def held_above(rows):
+    """At the last check before each first seepage, the probe of the largest ratio: how far
+    above 1 it is held, against its offset from the gap's bisector and the share of other
+    membrane contacts in its push (what the symmetric three-particle picture leaves out)."""
+    pts = []
+    for r in rows:
+        c = (r.get("seeping") or {}).get("check_before")
+        if c and c.get("fmax"):
+            pts.append(dict(seed=r["seed"], kmp_ratio=r["kmp_ratio"],
+                            ratio=c["push"] / c["fmax"], abs_offset=abs(c["offset"]),
+                            other_membrane_share=c["other_membrane"] / c["push"],
+                            n_at_gap=c["n_at_gap"]))
+    if len(pts) < 3:
+        return dict(points=pts)
+    ratio = np.array([p["ratio"] for p in pts])
+    off = np.array([p["abs_offset"] for p in pts])
+    centred = off < 0.2
+    return dict(points=pts, corr_ratio_offset=float(np.corrcoef(ratio, off)[0, 1]),
+                ratio_mean_offset_below_0_2=_mean(ratio[centred]) if centred.any() else None,
+                ratio_mean_offset_above_0_2=_mean(ratio[~centred]) if (~centred).any() else None)
+
+
 def _summary(rows):
     rows = [r for r in rows if r["kmp_ratio"] in RATIOS]
     return dict(description=__doc__.split("\n\n")[0], target_mae=0.05, table=table(rows),
-                rows=rows)
+                held_above_one=held_above(rows), rows=rows)
 
 
 if __name__ == "__main__":
