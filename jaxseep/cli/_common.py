@@ -63,11 +63,11 @@ _DIMS = {
     **dict.fromkeys(("kmp", "kmm", "k_membrane", "k_cytoplasm", "k_wall"), "stiffness"),
     **dict.fromkeys(("rm", "rp", "bond_rest", "y", "a_mp", "a_mm", "best_rm", "diameter",
                      "diameter_all", "width", "wall_y", "plate_y0", "adhesion_cutoff",
-                     "mean_cc_overlap"),
+                     "mean_cc_overlap", "rest_length", "half_opening"),
                     "length"),
     **dict.fromkeys(("force", "f_mp", "f_resist", "target_force", "dem_force",
                      "analytic_force", "dem_force_held", "dem_force_seeped", "max_plate_force",
-                     "membrane_tension", "min_bond_force", "load0"), "force"),
+                     "membrane_tension", "min_bond_force", "load0", "tension"), "force"),
     **dict.fromkeys(("dt", "seep_time_s", "wall_time_s", "grad_wall_time_s", "total_seconds",
                      "seconds", "verify_time_s"), "time"),
     **dict.fromkeys(("plate_speed", "growth_rate"), "velocity"),
@@ -434,10 +434,11 @@ class interrupt_watchdog:
     ``calibrate --target-eps``).
 
     A thread woken by the signal (``signal.set_wakeup_fd``) gives the main thread ``grace_s``
-    to unwind (the usual ``KeyboardInterrupt``: one line, exit 130, from :func:`jaxseep.cli.main`);
-    if the block is still running then, it writes the same line and ends the process with exit
-    130 at once (``os._exit``: files are written atomically, so the last checkpoint is whole).
-    No-op outside the main thread or where the wakeup descriptor is taken."""
+    to unwind (the usual ``KeyboardInterrupt``); if the block is still running then, it ends
+    the process. Either way the line ``message`` is written and the process ends with exit 130
+    at once (``os._exit``, no interpreter shutdown: files are written atomically, so the last
+    checkpoint is whole). No-op outside the main thread or where the wakeup descriptor is
+    taken (then :func:`jaxseep.cli.main` reports the ``KeyboardInterrupt`` as usual)."""
 
     def __init__(self, grace_s: float = 2.0, message: str = "jaxseep: interrupted"):
         self.grace_s = grace_s
@@ -472,10 +473,9 @@ class interrupt_watchdog:
             if not data or self._done.is_set():
                 return
             if sigint in data and not self._done.wait(self.grace_s):
-                os.write(2, (self.message + "\n").encode())
-                os._exit(130)
+                self._exit_now()
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, exc, tb):
         import signal
 
         self._done.set()
@@ -487,7 +487,21 @@ class interrupt_watchdog:
             r, w = self._fds
             os.close(w)  # the watcher's read returns b"" and it ends
             self._fds = None
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            self._exit_now()
         return False
+
+    def _exit_now(self):
+        """The one line and exit 130 without the interpreter's shutdown, which has crashed
+        (measured: a segfault in 2 of 4 interrupted ``calibrate --target-eps`` runs, after the
+        line, while compiled work of the interrupted step was still being torn down)."""
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os.write(2, (self.message + "\n").encode())
+        os._exit(130)
 
 
 #: The most engine steps a cell run may take (the library's own limit, ``jaxseep.cell``'s
