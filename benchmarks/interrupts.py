@@ -72,6 +72,28 @@ def _eps_star(stdout: str):
     return json.loads(stdout)["eps_star"]
 
 
+def _summary(done, reference) -> dict:
+    tries = [d for d in done if d["try"] != "cell-reference"]
+    hit = [d for d in tries if not d.get("finished_before_signal")]
+    cells = [d for d in hit if d["try"].startswith("cell")]
+    summary = {
+        "tries": len(tries),
+        "interrupted": len(hit),
+        "exit_130_one_line": sum(bool(d.get("clean")) for d in hit),
+        "tracebacks": sum("Traceback" in d.get("stderr", "") for d in hit),
+        "segfaults": sum(d.get("rc") in (-11, 139) for d in tries),
+        "hung": sum(bool(d.get("hung")) for d in tries),
+        "other_exit": sorted({d.get("rc") for d in hit if not d.get("clean")}, key=str),
+        "cell_resumed_identical": f"{sum(bool(d.get('resume_identical')) for d in cells)}"
+                                  f"/{len(cells)}",
+        "cell_reference_eps_star": reference,
+        "commands": {"calibrate": CALIBRATE, "cell": CELL + ["--checkpoint", "FILE"]},
+        "signal_window_s": {"calibrate": [0.5, 100.0], "cell": [0.5, 40.0]},
+        "per_try": tries,
+    }
+    return summary
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -85,6 +107,7 @@ def main(argv=None) -> int:
     rng = random.Random(args.seed)
     plan = [("calibrate", i, rng.uniform(0.5, 100.0)) for i in range(n_cal)]
     plan += [("cell", i, rng.uniform(0.5, 40.0)) for i in range(n_cell)]
+    plan = sorted(plan, key=lambda p: (p[1], p[0]))  # calibrate-0, cell-0, calibrate-1, ...
     reference = next((d["eps_star"] for d in done if d["try"] == "cell-reference"), None)
     if reference is None:
         log("cell: the uninterrupted reference run")
@@ -120,24 +143,8 @@ def main(argv=None) -> int:
         done.append(rec)
         with open(jsonl, "a") as fh:
             fh.write(json.dumps(rec) + "\n")
-    tries = [d for d in done if d["try"] != "cell-reference"]
-    hit = [d for d in tries if not d.get("finished_before_signal")]
-    cells = [d for d in hit if d["try"].startswith("cell")]
-    summary = {
-        "tries": len(tries),
-        "interrupted": len(hit),
-        "exit_130_one_line": sum(bool(d.get("clean")) for d in hit),
-        "tracebacks": sum("Traceback" in d.get("stderr", "") for d in hit),
-        "segfaults": sum(d.get("rc") in (-11, 139) for d in tries),
-        "hung": sum(bool(d.get("hung")) for d in tries),
-        "other_exit": sorted({d.get("rc") for d in hit if not d.get("clean")}, key=str),
-        "cell_resumed_identical": f"{sum(bool(d.get('resume_identical')) for d in cells)}"
-                                  f"/{len(cells)}",
-        "cell_reference_eps_star": reference,
-        "commands": {"calibrate": CALIBRATE, "cell": CELL + ["--checkpoint", "FILE"]},
-        "signal_window_s": {"calibrate": [0.5, 100.0], "cell": [0.5, 40.0]},
-        "per_try": tries,
-    }
+        write_json("interrupts", _summary(done, reference), quick=args.quick)  # so far
+    summary = _summary(done, reference)
     path = write_json("interrupts", summary, quick=args.quick)
     log(f"{summary['exit_130_one_line']}/{summary['interrupted']} interrupted runs exited 130 "
         f"with one line; {summary['segfaults']} segfaults; cell resumed identical "

@@ -444,6 +444,7 @@ class interrupt_watchdog:
         self.grace_s = grace_s
         self.message = message
         self._done = threading.Event()
+        self._exiting = threading.Lock()
         self._fds = None
         self._previous = -1
 
@@ -495,6 +496,8 @@ class interrupt_watchdog:
         """The one line and exit 130 without the interpreter's shutdown, which has crashed
         (measured: a segfault in 2 of 4 interrupted ``calibrate --target-eps`` runs, after the
         line, while compiled work of the interrupted step was still being torn down)."""
+        if not self._exiting.acquire(blocking=False):
+            threading.Event().wait()  # the other thread is ending the process
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
