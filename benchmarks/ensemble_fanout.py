@@ -24,7 +24,8 @@ the first compiled), and ``pin``: one member per worker fanned out with and with
 (programs loaded from the cache).
 
 Resumable: each mode's members are appended to a partial table in ``results/ensemble_fanout/``
-(a rerun skips the finished ones; their timings then come from the table). Writes
+(a rerun skips the finished ones); ``--walls-from-log LOG`` takes each block's wall time from
+the log of the interrupted run. Writes
 ``results/ensemble_fanout.json``. Full run (8 x 6): about 25 min of both cores here.
 ``--seeds S --ratios R`` for a smaller run (the first R of the paper's ratios).
 """
@@ -93,8 +94,25 @@ def _timed_member(seed, ratio, config, cache, protocol, pin=True):
     return times
 
 
+def _walls_from_log(path) -> dict:
+    """``{(tuple(seeds), mode): (wall_s, load_1min)}`` from the log lines of an earlier run."""
+    import re
+
+    pat = re.compile(r"seeds \[([0-9, ]+)\]: (one_at_a_time|fanout) ([0-9.]+) s .*load ([0-9.]+)")
+    out = {}
+    with open(path) as fh:
+        for line in fh:
+            m = pat.search(line)
+            if m:
+                seeds = tuple(int(x) for x in m.group(1).split(","))
+                out[(seeds, m.group(2))] = (float(m.group(3)), float(m.group(4)))
+    return out
+
+
 def run(quick: bool = False, n_seeds: int = 8, n_ratios: int = 6, workers: int = None,
-        out_dir=None, extras: bool = True) -> dict:
+        out_dir=None, extras: bool = True, walls_log=None) -> dict:
+    """``walls_log``: the log of an earlier, interrupted run of the same sweep: its members
+    are read from the partial tables and each block's wall time from its log line."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -114,6 +132,7 @@ def run(quick: bool = False, n_seeds: int = 8, n_ratios: int = 6, workers: int =
     walls = {"one_at_a_time": 0.0, "fanout": 0.0}
     tag = f"{'small' if quick else 'default'}_{n_seeds}x{n_ratios}_w{workers}"
     cache = tempfile.mkdtemp(prefix="jaxseep-xla-fanout-")
+    logged = _walls_from_log(walls_log) if walls_log else None
     resumed = any(os.path.exists(os.path.join(work, f"{tag}_{m}.jsonl")) for m in walls)
     load0 = os.getloadavg()
     t_all = time.perf_counter()
@@ -129,14 +148,17 @@ def run(quick: bool = False, n_seeds: int = 8, n_ratios: int = 6, workers: int =
                 before = _table_seconds(table)
                 r, wall = _block(block, ratios, config, pool if mode == "fanout" else 1,
                                  table, protocol)
+                load_now = os.getloadavg()[0]
+                if logged is not None:
+                    wall, load_now = logged[(tuple(block), mode)]
                 walls[mode] += wall
                 results[mode].append(r)
                 blocks.append({"seeds": block, "mode": mode, "wall_s": wall,
                                "member_seconds_new": _table_seconds(table) - before,
                                "cell_steps": int(np.sum(r["steps"])),
-                               "load_1min": os.getloadavg()[0]})
+                               "load_1min": load_now})
                 log(f"ensemble_fanout: seeds {block}: {mode} {wall:.1f} s "
-                    f"({int(np.sum(r['steps'])):,} cell-steps); load {os.getloadavg()[0]:.1f}")
+                    f"({int(np.sum(r['steps'])):,} cell-steps); load {load_now:.1f}")
     steps = {m: int(sum(np.sum(r["steps"]) for r in rs)) for m, rs in results.items()}
     identical = all(_same(a, b) for a, b in zip(results["one_at_a_time"], results["fanout"]))
     eps = np.concatenate([np.asarray(r["eps_star"], float) for r in results["fanout"]])
@@ -152,6 +174,7 @@ def run(quick: bool = False, n_seeds: int = 8, n_ratios: int = 6, workers: int =
         "eps_star": [[None if not np.isfinite(v) else float(v) for v in row] for row in eps],
         "blocks": blocks,
         "resumed_from_partial_tables": resumed,
+        "block_walls_from_log": bool(logged),
     }
     log(f"ensemble_fanout: one at a time {rate['one_at_a_time']:,.0f}, fan-out "
         f"{rate['fanout']:,.0f} cell-steps/s: {out['speedup_cell_steps_per_s']:.2f}x; "
@@ -202,9 +225,12 @@ def main(argv=None):
     ap.add_argument("--ratios", type=int, default=6)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--no-extras", action="store_true", help="skip warm_start and pin")
+    ap.add_argument("--walls-from-log", default=None, metavar="LOG",
+                    help="resume an interrupted run: members from the partial tables, each "
+                    "block's wall time from this log of the earlier run")
     a = ap.parse_args(argv)
     run(quick=a.quick, n_seeds=a.seeds, n_ratios=a.ratios, workers=a.workers,
-        extras=not a.no_extras)
+        extras=not a.no_extras, walls_log=a.walls_from_log)
 
 
 if __name__ == "__main__":

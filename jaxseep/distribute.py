@@ -421,13 +421,18 @@ class Workers:
 # the one entry point for a machine
 
 
-def _check_members(fn, members, key):
+def _check_members(fn, members, key, table):
+    """The members and their keys (without a table: their positions, so members need not be
+    JSON or have distinct reprs)."""
     if not callable(fn):
         raise ValueError(f"fn: must be callable, got {fn!r}")
     members = list(members)
+    if table is None:
+        return members, [str(i) for i in range(len(members))]
     keys = [key(m) for m in members]
     if len(set(keys)) != len(keys):
-        raise ValueError("members: two members have the same key; give distinct members")
+        raise ValueError("members: two members have the same key; give distinct members "
+                         "(or a key function)")
     return members, keys
 
 
@@ -445,7 +450,7 @@ def run_members(fn: Callable, members: Iterable, *, workers=None, table=None,
     holds them (JSON values: a tuple comes back a list). ``key(member) -> str`` names a member
     there (default :func:`member_key`); ``group``: see :meth:`Workers.map`. ``progress(done,
     total)`` after each member. Raises ``ValueError`` naming the argument before any work."""
-    members, keys = _check_members(fn, members, key)
+    members, keys = _check_members(fn, members, key, table)
     done = read_table(table, fn) if table is not None else {}  # the table and its shards
     todo = [i for i, k in enumerate(keys) if k not in done]
     results: list = [done.get(k) for k in keys]
@@ -590,7 +595,7 @@ def distributed_members(fn: Callable, members: Iterable, group: ProcessGroup, *,
 
     if not isinstance(group, ProcessGroup):
         raise ValueError(f"group: a ProcessGroup (see process_group), got {group!r}")
-    members, keys = _check_members(fn, members, key)
+    members, keys = _check_members(fn, members, key, table)
     shard = None
     if table is not None:
         table = Path(table)
