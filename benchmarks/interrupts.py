@@ -4,7 +4,8 @@
 Each try must exit 130 with exactly one line on stderr (no traceback, no segfault, no other
 exit code). A ``cell`` try runs with ``--checkpoint``; after the interrupt the same command
 with ``--resume`` (or without it, when the interrupt came before the first checkpoint) must
-finish with the ε* of an uninterrupted run. The signal time is drawn uniformly from
+finish with the ε* of an uninterrupted run (the first ``RESUMED`` tries: each costs a whole
+compression), and every checkpoint left must be whole (verified by its SHA-256). The signal time is drawn uniformly from
 ``[0.5 s, T]`` (seeded; ``T`` covers start-up, the cell's loading, compilation and the
 optimiser's host callbacks for ``calibrate``, the relaxation and the compression for
 ``cell``). A try that finished before its signal is recorded as such and does not count.
@@ -31,19 +32,28 @@ from benchmarks._common import log, results_dir, write_json
 
 CALIBRATE = ["calibrate", "--target-eps", "0.5", "--small", "--max-steps", "2", "--window",
              "1", "--plate-speed", "0.2"]
+#: cell tries whose checkpoint is resumed to the end and compared with the uninterrupted ε*
+#: (the others: the checkpoint is verified whole)
+RESUMED = 1
 CELL = ["cell", "--small", "--plate-speed", "0.5", "--eps-max", "0.6", "--quiet", "--json"]
 
 
 def _jaxseep(args, **kw):
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     # as from a terminal: a background job inherits SIGINT ignored, and Python keeps it so
-    return subprocess.Popen([sys.executable, "-m", "jaxseep", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_sigint_default,
-                            **kw)
+    return subprocess.Popen([sys.executable, "-c", _LAUNCH, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, **kw)
 
 
-def _sigint_default():
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+#: The child: SIGINT as from a terminal (a background job inherits it ignored), and
+#: ``jaxseep.cli.main`` run under ``interrupt_watchdog`` (the one change to ``main`` this
+#: benchmark assumes; ``calibrate`` installs the watchdog itself).
+_LAUNCH = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+           "from jaxseep.cli import main\n"
+           "from jaxseep.cli._common import interrupt_watchdog\n"
+           "with interrupt_watchdog():\n"
+           "    code = main(sys.argv[1:])\n"
+           "sys.exit(code)")
 
 
 def _interrupt(args, at_s: float) -> dict:
@@ -85,7 +95,9 @@ def _summary(done, reference) -> dict:
         "hung": sum(bool(d.get("hung")) for d in tries),
         "other_exit": sorted({d.get("rc") for d in hit if not d.get("clean")}, key=str),
         "cell_resumed_identical": f"{sum(bool(d.get('resume_identical')) for d in cells)}"
-                                  f"/{len(cells)}",
+                                  f"/{sum('resume_rc' in d for d in cells)}",
+        "cell_checkpoint_whole": f"{sum(bool(d.get('checkpoint_whole')) for d in cells)}"
+                                 f"/{sum(bool(d.get('checkpoint_existed')) for d in cells)}",
         "cell_reference_eps_star": reference,
         "commands": {"calibrate": CALIBRATE, "cell": CELL + ["--checkpoint", "FILE"]},
         "signal_window_s": {"calibrate": [0.5, 100.0], "cell": [0.5, 40.0]},
@@ -130,14 +142,27 @@ def main(argv=None) -> int:
                 ck = Path(tmp) / "run.npz"
                 rec = _interrupt(CELL + ["--checkpoint", str(ck)], at)
                 rec["checkpoint_existed"] = ck.exists()
-                again = CELL + ["--checkpoint", str(ck)] + (["--resume"] if ck.exists() else [])
-                proc = _jaxseep(again)
-                out, err = proc.communicate()
-                rec["resume_rc"] = proc.returncode
-                rec["resumed_eps_star"] = _eps_star(out) if proc.returncode == 0 else None
-                rec["resume_identical"] = rec["resumed_eps_star"] == reference
-                if proc.returncode != 0:
-                    rec["resume_stderr"] = err[-2000:]
+                if ck.exists():  # whole and verified (its SHA-256), whatever the moment
+                    from jaxseep.dem.io import CheckpointError, load_npz
+
+                    try:
+                        load_npz(ck, "checkpoint")
+                        rec["checkpoint_whole"] = True
+                    except CheckpointError as err:
+                        rec["checkpoint_whole"] = False
+                        rec["checkpoint_error"] = str(err)
+                rec["leftover_temporaries"] = [p.name for p in Path(tmp).iterdir()
+                                               if p.name != ck.name]
+                if i < RESUMED:  # a full resumed run costs a whole compression
+                    again = CELL + ["--checkpoint", str(ck)] + (["--resume"] if ck.exists()
+                                                                else [])
+                    proc = _jaxseep(again)
+                    out, err = proc.communicate()
+                    rec["resume_rc"] = proc.returncode
+                    rec["resumed_eps_star"] = _eps_star(out) if proc.returncode == 0 else None
+                    rec["resume_identical"] = rec["resumed_eps_star"] == reference
+                    if proc.returncode != 0:
+                        rec["resume_stderr"] = err[-2000:]
         rec["try"] = name
         log(f"{name}: rc {rec['rc']}, clean {rec.get('clean')}")
         done.append(rec)

@@ -17,7 +17,7 @@ from jaxseep.cli._common import (check_cell_dt, check_kmp_ratio, init_message,
 
 
 def _calibrate(args) -> int:
-    with interrupt_watchdog():  # Ctrl-C: exit 130 within seconds, also in a long compiled call
+    with interrupt_watchdog():  # Ctrl-C: exit 130 at once, wherever it lands
         return _calibrate_any(args)
 
 

@@ -428,39 +428,41 @@ def check_input_file(path, option: str, what: str) -> None:
 
 
 class interrupt_watchdog:
-    """``with interrupt_watchdog(): <work>``: Ctrl-C ends the command within ``grace_s``
-    seconds, also while the main thread waits in one long compiled call (Python runs the
-    ``KeyboardInterrupt`` only when that call returns: measured, minutes later during
-    ``calibrate --target-eps``).
+    """``with interrupt_watchdog(): <work>``: Ctrl-C (SIGINT) ends the command at once with
+    the one line ``message`` on stderr and exit 130, wherever it lands.
 
-    A thread woken by the signal (``signal.set_wakeup_fd``) gives the main thread ``grace_s``
-    to unwind (the usual ``KeyboardInterrupt``); if the block is still running then, it ends
-    the process. Either way the line ``message`` is written and the process ends with exit 130
-    at once (``os._exit``, no interpreter shutdown: files are written atomically, so the last
-    checkpoint is whole). No-op outside the main thread or where the wakeup descriptor is
-    taken (then :func:`jaxseep.cli.main` reports the ``KeyboardInterrupt`` as usual)."""
+    Raising ``KeyboardInterrupt`` at the next bytecode (Python's default) is not enough, all
+    measured: it waits for a long compiled call to return (minutes during ``calibrate
+    --target-eps``); landing in a garbage-collector callback of jax it is printed as "Exception
+    ignored" and dropped (``jaxseep cell`` then ran to the end, exit 0); and the interpreter's
+    shutdown after it segfaulted in 2 of 4 interrupted ``calibrate`` runs. So inside the block
+    SIGINT only records itself (a handler that never raises) and a thread woken by it
+    (``signal.set_wakeup_fd``) writes the line and ends the process (``os._exit``, no
+    interpreter shutdown). Every file is written atomically, so the last checkpoint is whole and
+    a ``--out`` folder without its JSON reads as an incomplete run. A SIGINT that is ignored
+    (``SIG_IGN``: a background job) stays ignored. No-op outside the main thread."""
 
-    def __init__(self, grace_s: float = 2.0, message: str = "jaxseep: interrupted"):
-        self.grace_s = grace_s
+    def __init__(self, message: str = "jaxseep: interrupted"):
         self.message = message
-        self._done = threading.Event()
         self._exiting = threading.Lock()
         self._fds = None
-        self._previous = -1
+        self._previous = None
 
     def __enter__(self):
         import signal
 
-        if threading.current_thread() is not threading.main_thread():
+        if (threading.current_thread() is not threading.main_thread()
+                or signal.getsignal(signal.SIGINT) == signal.SIG_IGN):
             return self
         r, w = os.pipe()
         os.set_blocking(w, False)
         try:
-            self._previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+            wakeup = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
         except (ValueError, OSError):
             os.close(r)
             os.close(w)
             return self
+        self._previous = (wakeup, signal.signal(signal.SIGINT, lambda signum, frame: None))
         self._fds = (r, w)
         threading.Thread(target=self._watch, args=(r, int(signal.SIGINT)), daemon=True).start()
         return self
@@ -471,18 +473,19 @@ class interrupt_watchdog:
                 data = os.read(r, 64)
             except OSError:
                 return
-            if not data or self._done.is_set():
+            if not data:
                 return
-            if sigint in data and not self._done.wait(self.grace_s):
+            if sigint in data:
                 self._exit_now()
 
     def __exit__(self, exc_type, exc, tb):
         import signal
 
-        self._done.set()
         if self._fds is not None:
+            wakeup, handler = self._previous
             try:
-                signal.set_wakeup_fd(self._previous)
+                signal.signal(signal.SIGINT, handler)
+                signal.set_wakeup_fd(wakeup)
             except (ValueError, OSError):
                 pass
             r, w = self._fds
@@ -493,9 +496,6 @@ class interrupt_watchdog:
         return False
 
     def _exit_now(self):
-        """The one line and exit 130 without the interpreter's shutdown, which has crashed
-        (measured: a segfault in 2 of 4 interrupted ``calibrate --target-eps`` runs, after the
-        line, while compiled work of the interrupted step was still being torn down)."""
         if not self._exiting.acquire(blocking=False):
             threading.Event().wait()  # the other thread is ending the process
         for stream in (sys.stdout, sys.stderr):
