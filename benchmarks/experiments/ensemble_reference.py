@@ -100,6 +100,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=32)
     ap.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
     ap.add_argument("--worker", default="0/1", help="I/N: run every N-th job from I")
+    ap.add_argument("--only", default="", help="run only the jobs whose key contains this "
+                    "(e.g. /spsa/)")
     args = ap.parse_args(argv)
     i, n = (int(v) for v in args.worker.split("/"))
 
@@ -111,8 +113,8 @@ def main(argv=None):
                       str(Path.home() / ".cache" / "jaxseep" / "xla-benchmarks"))
     done = read_runs()
     todo = [j for k, j in enumerate(jobs(args.seeds, tuple(args.ratios))) if k % n == i
-            and j[0] not in done]
-    path = out_dir() / f"runs.{i}.jsonl"
+            and j[0] not in done and args.only in j[0]]
+    path = out_dir() / f"runs.{i}{args.only.strip('/').replace('/', '-')}.jsonl"
     cells = {}
     print(f"worker {i}/{n}: {len(todo)} runs to do", flush=True)
     for k, (key, ratio, seed, rel) in enumerate(todo):
