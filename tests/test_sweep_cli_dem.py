@@ -145,12 +145,9 @@ ANALYTIC = ["--kmp", "1e3:1e5:3", "--kmm", "1e5", "--rm", "1e-6", "--rp", "1e-6"
         (["--dem", "--kmp-ratio", "0.05,abc"], "--kmp-ratio"),
         (["--dem", "--kmp-ratio", "0.05:0.07:1"], "--kmp-ratio"),
         (["--dem", "--kmp-ratio", "0.05,0.05"], "--kmp-ratio"),
-        (["--dem", "--seeds", "0,99"], "--seeds"),
-        (["--dem", "--seed", "99"], "--seed"),
         (["--dem", "--seed", "-1"], "--seed"),
         (["--dem", "--seeds", "3-1"], "--seeds"),
         (["--dem", "--seeds", "0", "--seed", "1"], "--seed"),
-        (["--dem", "--small", "--seeds", "0-1"], "--seeds"),  # no shipped small cells
         (["--dem", "--eps-max", "1.5"], "--eps-max"),
         (["--dem", "--plate-speed", "-1"], "--plate-speed"),
         (["--dem", "--law", "cubic"], "--law"),
@@ -179,3 +176,29 @@ def test_bad_plot_path_is_refused_before_the_run(name, tmp_path, monkeypatch):
     monkeypatch.setattr(jaxseep.sweep, "sweep_cell", lambda *a, **k: pytest.fail("the sweep ran"))
     rc, out, err = run_cli(["sweep", "--dem", "--out", str(tmp_path / name)])
     assert rc == 2 and "--out" in err and len(err.strip().splitlines()) == 1 and out == ""
+
+
+@pytest.mark.parametrize("argv, missing", [(["--seeds", "0,99"], [99]),
+                                           (["--small", "--seeds", "0-1"], [0, 1])])
+def test_unshipped_seeds_are_initialised_first_after_one_message(argv, missing, tmp_path,
+                                                                 monkeypatch):
+    import jaxseep.cell
+    import jaxseep.sweep
+
+    class Swept(Exception):
+        pass
+
+    def sweep(*a, **k):
+        raise Swept
+
+    initialised = []
+    monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path / "cache"))  # only the shipped cells exist
+    monkeypatch.setattr(jaxseep.cell, "load_cell", lambda s, *a, **k: initialised.append(s))
+    monkeypatch.setattr(jaxseep.sweep, "sweep_cell", sweep)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), pytest.raises(Swept):
+        main(["sweep", "--dem", *argv, "--quiet", "--workers", "1",
+              "--out", str(tmp_path / "map.png")])
+    assert initialised == missing  # before the sweep, the unshipped ones only
+    lines = [ln for ln in err.getvalue().splitlines() if ln.startswith("jaxseep: initialising")]
+    assert len(lines) == 1 and str(missing[-1]) in lines[0], err.getvalue()
