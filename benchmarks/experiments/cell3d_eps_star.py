@@ -4,7 +4,8 @@
 For each seed the 3D cell is initialised once (at ``init_kmp_ratio``, cached) and compressed at
 every ratio (the shared packing of docs/cell.md), with the plate at 0.025 µm/s to ε = 0.7.
 Per-run results are appended to ``results/cell3d_eps_star.jsonl`` as they come (the run
-resumes from it); ``--assemble`` (also run at the end) writes ``results/cell3d_eps_star.json``:
+resumes from it); ``--assemble`` (also run at the end) writes ``results/cell3d_eps_star.json``
+(the default 3D cell; ``cell3d_eps_star_small.json`` for the reduced one):
 per ratio the seeds' ε* (mean, spread, statuses, the triangle passed), the 2D curve of
 ``results/cell_eps_star.json`` at the same ratios, and the theory's max seepage force of a
 3-particle pore against the 2D gap (``jaxseep.analytic.max_seepage(..., pore=3)`` and
@@ -151,7 +152,8 @@ def assemble(cell_name):
             "lever_rm": {"kmp_ratio": LEVER["kmp_ratio"], "runs": lever,
                          "base": [x for x in rows if x["rm"] is None
                                   and x["kmp_ratio"] == LEVER["kmp_ratio"]]}}
-    return write_json("cell3d_eps_star", data)
+    return write_json("cell3d_eps_star" + ("" if cell_name == "default" else f"_{cell_name}"),
+                      data)
 
 
 def main(argv=None):

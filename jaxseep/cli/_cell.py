@@ -29,6 +29,10 @@ def _config(args):
     changes = {}
     if getattr(args, "law", None) and getattr(args, "cell_action", None) == "init":
         changes["law"] = args.law  # a cell initialised with that law (cached on disk)
+    if getattr(args, "dim", 2) == 3:  # the 3D cell (docs/cell.md, "The 3D cell")
+        if getattr(args, "small", False):
+            return CellConfig.small(dim=3, **changes)
+        return CellConfig.sphere(**changes)
     if getattr(args, "small", False):
         return CellConfig.small(**changes)
     return CellConfig(**changes)
@@ -112,6 +116,8 @@ def _compress(args) -> int:
     chunking = {"chunk_intervals": every // 25} if args.xyz and every != 2000 else {}
     theta = _theta(args)
     wrt = _ensemble_wrt(args)
+    if args.dim == 3 and (wrt or getattr(args, "grad", False)):
+        raise ValueError("--dim 3: --grad and --ensemble-grad are for the 2D cell")
     check_output_folder(args.out, "--out")
     if args.checkpoint:
         check_output_file(args.checkpoint, "--checkpoint")
@@ -173,6 +179,9 @@ def _compress(args) -> int:
                "stiffness_units": "nN/um^2", "seeds": seeds,
                "runs": [r.as_dict() for r in results]}
     out["law"] = args.law or config.law
+    out["dim"] = config.dim
+    if config.dim == 3:  # the pores are the membrane's triangles: name their particles
+        out.update(_triangles(config, results))
     if theta:
         out["theta"] = theta
     if wrt:
@@ -185,12 +194,15 @@ def _compress(args) -> int:
         out["files"] = files
     if args.json:
         statuses = {r.status for r in results}
-        print_json(report("cell", args, out, pore=2, units="cell",
+        print_json(report("cell", args, out, pore=2 if config.dim == 2 else 3, units="cell",
                           status=statuses.pop() if len(statuses) == 1 else "mixed"))
         return 0
     for r in results:
-        head = (f"ε* = {r.eps_star:.4f} (particle {r.seeped_particle}, membrane gap "
-                f"{r.gap}-{(r.gap + 1) % r.n_membrane}, t = {r.seep_time_s:.1f} s)"
+        where = (f"membrane triangle {r.gap} (particles "
+                 f"{', '.join(map(str, _triangle_of(config, r.gap)))})" if config.dim == 3
+                 else f"membrane gap {r.gap}-{(r.gap + 1) % r.n_membrane}")
+        head = (f"ε* = {r.eps_star:.4f} (particle {r.seeped_particle}, {where}, "
+                f"t = {r.seep_time_s:.1f} s)"
                 if r.status == "seeped" else
                 "seeped before compression (the cell cannot hold its cytoplasm at this kmp)"
                 if r.status == "seeped_before_compression" else
@@ -216,6 +228,25 @@ def _compress(args) -> int:
     return 0
 
 
+def _triangle_of(config, index):
+    """The three membrane particles of triangle ``index`` of a 3D cell (None for no index)."""
+    if index is None or index < 0:
+        return None
+    from jaxseep.cell import membrane_triangles
+
+    return [int(v) for v in membrane_triangles(config.n_membrane)[index]]
+
+
+def _triangles(config, results) -> dict:
+    """The ``--dim 3`` keys of the JSON: ``triangle`` (index of the pore passed, as ``gap``) and
+    ``triangle_particles`` (its three membrane particles), per run for an ensemble."""
+    if len(results) == 1:
+        r = results[0]
+        return {"triangle": r.gap, "triangle_particles": _triangle_of(config, r.gap)}
+    return {"triangle": [r.gap for r in results],
+            "triangle_particles": [_triangle_of(config, r.gap) for r in results]}
+
+
 def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
     """Write the run's files into ``out``, each atomically (:func:`jaxseep.dem.io.atomic_path`),
     its ``cell_result.json`` last: the JSON of an earlier run there is removed first, so a
@@ -236,7 +267,13 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
     marker.unlink(missing_ok=True)
     files = {}
     first = results[0]
-    fig = plots.snapshot(first)
+    dim3 = first.state.dim == 3
+    if dim3:
+        from jaxseep.plots import cell3d
+
+        fig = cell3d.snapshot(first)
+    else:
+        fig = plots.snapshot(first)
     files["snapshot"] = str(out / "cell_snapshot.png")
     with io.atomic_path(files["snapshot"]) as tmp:
         fig.savefig(tmp, dpi=130)
@@ -257,8 +294,14 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
         if not first.frames or first.status == "seeped":
             frames.append(first.state)  # the state at the first seepage
         files["xyz"] = str(out / "cell_trajectory.xyz")
-        io.write_xyz(files["xyz"], frames,
-                     values=[contact_load(s, first.params) for s in frames],
+        if dim3:  # the seeped particle marked (1) in a per-particle column
+            mark = np.zeros(first.state.n)
+            if first.status == "seeped":
+                mark[first.seeped_particle] = 1.0
+            values, value_name = mark, "seeped"
+        else:
+            values, value_name = [contact_load(s, first.params) for s in frames], "contact_load"
+        io.write_xyz(files["xyz"], frames, values=values, value_name=value_name,
                      info=[{"plate_y": float(plate_position(first.params, s.time))}
                            for s in frames])
         files["trajectory_npz"] = str(out / "cell_trajectory.npz")
@@ -268,6 +311,8 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
                     {"time": np.array([float(np.asarray(s.time)) for s in frames]),
                      "x": np.stack([np.asarray(s.pos[0]) for s in frames]),
                      "y": np.stack([np.asarray(s.pos[1]) for s in frames]),
+                     **({"z": np.stack([np.asarray(s.pos[2]) for s in frames])} if dim3
+                        else {}),
                      "radius": np.stack([np.asarray(s.radius) for s in frames]),
                      "alive": np.stack([np.asarray(s.alive) for s in frames])})
     files["json"] = str(marker)
@@ -305,10 +350,16 @@ def _init(args) -> int:
         from jaxseep.dem.io import atomic_path
 
         with atomic_path(args.png) as tmp:
-            plots.stages(cell).savefig(tmp, dpi=110)
+            if config.dim == 3:
+                from jaxseep.plots import cell3d
+
+                cell3d.snapshot(cell).savefig(tmp, dpi=110)
+            else:
+                plots.stages(cell).savefig(tmp, dpi=110)
         out["png"] = str(args.png)
     if args.json:
-        print_json(report("cell init", args, out, pore=2, units="cell", law=config.law,
+        print_json(report("cell init", args, out, pore=2 if config.dim == 2 else 3, units="cell",
+                          law=config.law,
                           status="leaked" if cell.leaked else "ok"))
         return 0
     print(f"cell seed {cell.seed}: D = {cell.diameter:.3f} µm (width {cell.width:.3f} µm), "
@@ -325,7 +376,12 @@ def _common(p):
                    "compression switches the shared (linear) cell to it and relaxes it first; "
                    "'init --law' initialises a cell with it")
     p.add_argument("--small", action="store_true",
-                   help="a reduced cell (60 membrane, 136 cytoplasm particles) for quick looks")
+                   help="a reduced cell (60 membrane, 136 cytoplasm particles; with --dim 3: "
+                   "162 membrane, 48 cytoplasm) for quick looks")
+    p.add_argument("--dim", type=int, default=2, choices=(2, 3),
+                   help="2: the paper's cell (a ring); 3: the 3D cell, a membrane on an "
+                   "icosphere whose triangles are the pores (docs/cell.md, 'The 3D cell'); "
+                   "the JSON then names the triangle passed (default 2)")
     p.add_argument("--no-cache", action="store_true",
                    help="do not read or write the cell cache (initialise from scratch)")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxseep.plots.cell import draw_particles
-
 __all__ = ["snapshot", "cut"]
 
 
@@ -30,21 +28,34 @@ def cut(ax, state, n_membrane, *, axis=1, at=None, marked=None):
     membrane's centroid) on ``ax``: every particle that the plane intersects, as the circle of
     the intersection (radius ``sqrt(r^2 - d^2)``), in the plane of the two other axes (the
     wall's normal upward). ``marked`` particles are drawn in red wherever they lie (projected
-    onto the plane)."""
+    onto the plane, at full radius)."""
     pos = [np.asarray(p) for p in state.pos]
     r = np.asarray(state.radius)
     alive = np.asarray(state.alive)
     at = float(np.mean(pos[axis][:n_membrane])) if at is None else float(at)
     d = pos[axis] - at
     hit = alive & (np.abs(d) < r)
-    keep = hit.copy()
-    marked = [m for m in np.atleast_1d(marked if marked is not None else []) if m is not None
-              and m >= 0]
-    for m in marked:
-        keep[m] = True
-    rc = np.where(hit, np.sqrt(np.maximum(r * r - d * d, 0.0)), r)
+    marked = [int(m) for m in np.atleast_1d(marked if marked is not None else [])
+              if m is not None and m >= 0]
+    rc = np.sqrt(np.maximum(r * r - d * d, 0.0))
     u, v = [a for a in range(3) if a != axis]
-    draw_particles(ax, pos[u], pos[v], rc, keep, n_membrane, marked=marked)
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+
+    idx = np.flatnonzero(hit)
+    mem, cyt = idx[idx < n_membrane], idx[idx >= n_membrane]
+    ax.add_collection(PatchCollection([Circle((pos[u][i], pos[v][i]), rc[i]) for i in cyt],
+                                      facecolor="#9ecae1", edgecolor="0.55", linewidth=0.3))
+    ax.add_collection(PatchCollection([Circle((pos[u][i], pos[v][i]), rc[i]) for i in mem],
+                                      facecolor="0.35", edgecolor="none"))
+    for m in marked:
+        ax.add_patch(Circle((pos[u][m], pos[v][m]), r[m], facecolor="red", edgecolor="darkred",
+                            linewidth=1.2, zorder=5))
+    live = alive
+    ax.set_xlim(float(np.min(pos[u][live] - r[live])) - 0.3,
+                float(np.max(pos[u][live] + r[live])) + 0.3)
+    ax.set_ylim(-0.3, float(np.max(pos[v][live] + r[live])) + 0.3)
+    ax.set_aspect("equal")
     ax.axhline(0.0, color="0.2", linewidth=1.0)
     ax.set_xlabel(f"{'xyz'[u]} [µm]")
     ax.set_ylabel(f"{'xyz'[v]} [µm]")
@@ -53,7 +64,8 @@ def cut(ax, state, n_membrane, *, axis=1, at=None, marked=None):
 
 def snapshot(result, *, title=None, figsize=(10.0, 4.6)):
     """A 3D cell or compression (:class:`~jaxseep.cell.Compression`, :class:`~jaxseep.cell.Cell`)
-    at its state: left, the cut through the seeped particle (or the centre) normal to y; right,
+    at its state: left, the vertical cut through the centre nearest the seeped particle
+    (normal to y without one); right,
     a 3D view of the membrane centres (grey), the cytoplasm (blue) and, for a seeped run, the
     seeped particle (red) and the three membrane particles of its triangle (orange). Returns a
     :class:`matplotlib.figure.Figure`."""
@@ -65,10 +77,14 @@ def snapshot(result, *, title=None, figsize=(10.0, 4.6)):
     fig = _figure(figsize)
     ax = fig.add_subplot(1, 2, 1)
     seeped = part is not None and part >= 0
-    at = float(np.asarray(state.pos[1])[part]) if seeped else None
-    cut(ax, state, nm, axis=1, at=at, marked=[part] if seeped else None)
-    ax.set_title("cut normal to y" + (" through the seeped particle" if seeped else ""),
-                 fontsize=9)
+    axis = 1
+    if seeped:  # the vertical plane through the centre that is nearest the seeped particle
+        off = [abs(float(np.asarray(state.pos[a])[part] - np.mean(np.asarray(
+            state.pos[a])[:nm]))) for a in (0, 1)]
+        axis = 0 if off[0] < off[1] else 1
+    cut(ax, state, nm, axis=axis, marked=[part] if seeped else None)
+    ax.set_title(f"cut normal to {'xy'[axis]} through the centre"
+                 + (" (seeped particle projected, red)" if seeped else ""), fontsize=9)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     x, y, z = (np.asarray(p) for p in state.pos)
     alive = np.asarray(state.alive)
