@@ -5,6 +5,7 @@ import json
 import pytest
 
 from jaxseep.cli import main
+from jaxseep.cli._common import check_report
 
 
 @pytest.mark.slow
@@ -12,7 +13,7 @@ def test_calibrate_target_eps_cli(capsys):
     target = 0.40
     assert main(["calibrate", "--target-eps", str(target), "--small", "--plate-speed", "0.25",
                  "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    out = check_report(json.loads(capsys.readouterr().out), "calibrate")
     for key in ("param", "value", "kmp_ratio", "eps_star", "steps", "eps_proxy", "wall_time_s"):
         assert key in out
     assert out["param"] == "kmp" and out["kmp_ratio"] == pytest.approx(out["value"] / 10.0)

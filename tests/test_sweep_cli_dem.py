@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from jaxseep.cli import main
+from jaxseep.cli._common import check_report
 
 SEEDS, RATIOS = (0, 1), (0.0445, 0.0593)
 # the default (shipped) cells at 40x the paper's plate speed: real ε* (0.09-0.29) in 3500 steps
@@ -37,7 +38,7 @@ def swept(tmp_path_factory):
     rc, out, err = run_cli([*ARGV, "--json", "--out", str(png)])
     assert rc == 0, err
     direct = sweep_cell(SEEDS, RATIOS, **KW)
-    return json.loads(out), direct, png
+    return check_report(json.loads(out), "sweep"), direct, png
 
 
 def _floats(values):

@@ -7,6 +7,7 @@ import pytest
 
 from jaxseep import cell as jc
 from jaxseep.cli import main
+from jaxseep.cli._common import check_report
 
 
 @pytest.fixture(autouse=True)
@@ -24,7 +25,7 @@ def test_cell_json_and_files(capsys, tmp_path):
     code, out, err = run(capsys, "cell", "--small", "--kmp-ratio", "0.0762", "--eps-max", "0.2",
                          "--json", "--quiet", "--out", str(tmp_path), "--xyz")
     assert code == 0, err
-    d = json.loads(out)
+    d = check_report(json.loads(out), "cell")  # the one schema of docs/cli.md
     for key in ("eps_star", "diameter", "n_membrane", "n_cytoplasm", "steps", "wall_time_s",
                 "seeped_particle", "kmp", "kmm", "status", "kmp_ratio"):
         assert key in d
