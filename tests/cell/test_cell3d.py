@@ -96,3 +96,17 @@ def test_shipped_reduced_3d_cell_is_sealed_and_current():
     assert cell.n_cytoplasm == 2 * config.n_cytoplasm and cell.leaked == 0
     assert not bool(seepage_test(cell.state, config.n_membrane).seeped)
     assert cell.min_bond_force > 0
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["cell", "--dim", "3", "--small", "--grad"], "--dim 3"),
+    (["cell", "--dim", "4"], "--dim"),
+])
+def test_cell_cli_refuses_what_the_3d_cell_does_not_do(capsys, argv, msg):
+    from jaxseep.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(main(argv))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err
