@@ -6,6 +6,9 @@ docs/cell.md), a user of the engine :mod:`jaxseep.dem`.
 - initialisation by growth and division: :func:`initialise_cell`, :class:`Cell`; the shipped
   and cached cells: :func:`load_cell`, :func:`cache_dir`, :func:`save_cell`;
 - the exact seepage test: :func:`seepage_test`;
+- the 3D cell (``CellConfig(dim=3)``, :meth:`CellConfig.sphere`): the icosphere membrane
+  :func:`icosphere` and the 3D seepage test :func:`seepage_test_3d` (winding number over the
+  membrane's triangles, the pores);
 - the one compression loop, with observers and events as arguments: :func:`interval_scan`
   (pure), :func:`compress` (the experiment: relaxation, then the plate, until the first
   seepage), :func:`compress_scan`, :func:`compression_start`, :func:`compress_ensemble`;
