@@ -18,13 +18,32 @@ REFUSED = [
     (["cell", "--small", "--out", "{tmp}/file.txt"], "--out"),
     (["cell", "init", "--small", "--out", "{tmp}"], "--out"),
     (["cell", "--small", "--dt", "1e-12"], "dt"),
+    # issue 18: refused before the cell loads (the relaxation's step count, the stability bound)
+    (["cell", "--small", "--dt", "1e-300"], "--dt"),
+    (["cell", "--small", "--dt", "1e308"], "--dt"),
+    (["cell", "--dt", "1"], "--dt"),
+    (["cell", "--small", "--set", "dt=1e-12"], "--set dt"),
+    (["cell", "--small", "--plate-speed", "1e-300"], "--plate-speed"),
+    (["cell", "--small", "--kmp-ratio", "1e308"], "--kmp-ratio"),
+    (["calibrate", "--small", "--target-eps", "0.5", "--dt", "1"], "--dt"),
     (["max-force", "--kmp", "1e5", "--kmm", "1e5", "--rm", "1e-6", "--rp", "1e308", "--json"],
      "rp"),
 ]
 
 
 @pytest.mark.parametrize("argv,name", REFUSED, ids=[" ".join(a[:4]) for a, _ in REFUSED])
-def test_bad_input_is_refused_in_one_line_naming_the_option(argv, name, tmp_path, capsys):
+def test_bad_input_is_refused_in_one_line_naming_the_option(argv, name, tmp_path, capsys,
+                                                            monkeypatch):
+    import jaxseep.calibrate
+    import jaxseep.cell
+
+    def never(*a, **k):
+        raise AssertionError("long work started on a bad input")
+
+    for module, fn in ((jaxseep.cell, "load_cell"), (jaxseep.cell, "initialise_cell"),
+                       (jaxseep.cell, "compress"), (jaxseep.calibrate, "calibrate_eps_star")):
+        monkeypatch.setattr(module, fn, never)
+    monkeypatch.setenv("JAXSEEP_COMPILE_CACHE", "0")
     (tmp_path / "file.txt").write_text("x")
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     try:
@@ -34,3 +53,25 @@ def test_bad_input_is_refused_in_one_line_naming_the_option(argv, name, tmp_path
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1 and name in err and "Traceback" not in err
+
+
+def test_the_dt_bound_is_above_the_critical_time_step_of_a_shipped_cell():
+    """``--dt`` above :func:`stability_bound` is refused before loading: the bound must lie
+    above what the library's own check (after loading) accepts, so no valid dt is refused."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from jaxseep.cell import CellConfig, load_cell
+    from jaxseep.cell._compress import prepare
+    from jaxseep.cli._common import check_cell_dt, stability_bound
+    from jaxseep.dem import critical_dt
+
+    config = CellConfig()
+    cell = load_cell(0, config)  # shipped
+    for law in ("linear", "hertz"):
+        limit = float(critical_dt(*prepare(cell, 0.0762, law, None)[1:]))
+        bound = stability_bound(config, law)
+        assert limit < bound < 4 * limit, (law, limit, bound)
+        check_cell_dt(limit, config, law=law)  # the largest dt the library accepts: accepted
+        with pytest.raises(ValueError, match="--dt"):
+            check_cell_dt(1.01 * bound, config, law=law)

@@ -5,6 +5,7 @@ line naming the option, exit 2, nothing written."""
 import contextlib
 import io
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -152,9 +153,19 @@ ANALYTIC = ["--kmp", "1e3:1e5:3", "--kmm", "1e5", "--rm", "1e-6", "--rp", "1e-6"
         (["--dem", "--eps-max", "1.5"], "--eps-max"),
         (["--dem", "--plate-speed", "-1"], "--plate-speed"),
         (["--dem", "--law", "cubic"], "--law"),
+        # issue 18: refused before any cell loads (the step count, the stability bound)
+        (["--dem", "--dt", "1e-12"], "--dt"),
+        (["--dem", "--dt", "1e-300"], "--dt"),
+        (["--dem", "--small", "--dt", "1e-12"], "--dt"),
+        (["--dem", "--dt", "1"], "--dt"),
+        (["--dem", "--plate-speed", "1e-20"], "--plate-speed"),
+        (["--dem", "--kmp-ratio", "1e308:1e309:3"], "--kmp-ratio"),  # no numpy warning first
+        (["--dem", "--kmp-ratio", "1e308:1.7e308:3"], "--kmp-ratio"),  # kmp overflows
+        (["--dem", "--dpi", "1e308"], "--dpi"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_naming_the_option(argv, option, tmp_path, monkeypatch):
+    import jaxseep.cell
     import jaxseep.sweep
 
     def never(*a, **k):
@@ -162,8 +173,12 @@ def test_bad_input_exits_2_with_one_line_naming_the_option(argv, option, tmp_pat
 
     monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path / "cache"))  # only the shipped cells exist
     monkeypatch.setattr(jaxseep.sweep, "sweep_cell", never)
+    monkeypatch.setattr(jaxseep.cell, "load_cell", never)  # no cell initialised either
     png = tmp_path / "map.png"
-    rc, out, err = run_cli(["sweep", *argv, "--out", str(png)])
+    with warnings.catch_warnings(record=True) as caught:  # pytest would hide them from stderr
+        warnings.simplefilter("always")
+        rc, out, err = run_cli(["sweep", *argv, "--out", str(png)])
+    assert not caught, [str(w.message) for w in caught]
     assert rc == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and option in lines[0] and "Traceback" not in err, err

@@ -105,7 +105,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep import analytic
-from jaxseep.cell._compress import STATE_PARAMS, apply_theta, point_values, prepare
+from jaxseep.cell._compress import (STATE_PARAMS, _n_compress, _n_relax, apply_theta,
+                                    point_values, prepare)
 from jaxseep.cell._detect import gap_signed_distances, inside_polygon, probe_distances
 from jaxseep.cell._loop import FirstSeepage, Observer, _vm, interval_scan, loop_start
 from jaxseep.dem import (FLAG_OVERFLOW, build_neighbors, grow_neighbors, initialize,
@@ -284,8 +285,8 @@ def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] =
     config, scene, params, state = prepare(cell, kmp_ratio, law, dt)
     D = float(cell.diameter)
     dt_v = float(params.dt)
-    n_int = int(math.ceil(eps_max * D / (plate_speed * dt_v * check_every)))
-    n_relax = max(1, int(math.ceil(relax_time / dt_v / check_every)))
+    n_int = int(_n_compress(eps_max, D, plate_speed, dt_v, check_every))  # at most 1e9 steps
+    n_relax = _n_relax(relax_time, dt_v, check_every)
     return ProxySetup(scene=scene, n_membrane=config.n_membrane, diameter=D,
                       plate_speed=float(plate_speed), n_relax=n_relax,
                       n_chunks=int(math.ceil(n_int / chunk_intervals)),

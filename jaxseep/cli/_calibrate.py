@@ -75,7 +75,7 @@ def _calibrate_eps(args) -> int:
         raise ValueError(f"--max-steps must be a positive integer, got {args.max_steps}")
     config = CellConfig.small() if args.small else CellConfig()
     check_kmp_ratio(args.kmp_ratio, config)
-    check_cell_dt(args.dt, config)
+    check_cell_dt(args.dt, config, plate_speed=args.plate_speed)
     kw = {"plate_speed": args.plate_speed}
     if args.dt is not None:
         kw["dt"] = args.dt

@@ -15,9 +15,10 @@ import math
 import time
 from pathlib import Path
 
-from jaxseep.cli._common import (Progress, check_input_file, check_output_file,
-                                 check_output_folder, enable_compile_cache, init_message,
-                                 positive_float, print_json, report)
+from jaxseep.cli._common import (DPI, Progress, check_cell_dt, check_input_file,
+                                 check_kmp_ratio, check_output_file, check_output_folder,
+                                 enable_compile_cache, init_message, positive_float, print_json,
+                                 report)
 
 #: The most seeds one ``jaxseep cell --seeds N`` runs.
 MAX_SEEDS = 4096
@@ -126,6 +127,9 @@ def _compress(args) -> int:
     t0 = time.perf_counter()
     enable_compile_cache()
     config = _config(args)
+    check_kmp_ratio(args.kmp_ratio, config)
+    check_cell_dt(args.dt, config, law=args.law, plate_speed=args.plate_speed,
+                  eps_max=args.eps_max, theta=theta)
     seeds = _seeds(args)
     if args.checkpoint and len(seeds) > 1:
         raise ValueError("--checkpoint works with a single --seed")
@@ -276,12 +280,12 @@ def _write_outputs(out: Path, results, cells, summary, xyz=False) -> dict:
         fig = plots.snapshot(first)
     files["snapshot"] = str(out / "cell_snapshot.png")
     with io.atomic_path(files["snapshot"]) as tmp:
-        fig.savefig(tmp, dpi=130)
+        fig.savefig(tmp, dpi=DPI)
     fig = plots.force_curve(results if len(results) <= 8 else results[:8],
                             labels=[f"seed {r.seed}" for r in results[:8]])
     files["force_curve"] = str(out / "cell_force.png")
     with io.atomic_path(files["force_curve"]) as tmp:
-        fig.savefig(tmp, dpi=130)
+        fig.savefig(tmp, dpi=DPI)
     rows = ["seed,eps,plate_force_nN,time_s"]
     for r in results:
         rows.extend(f"{r.seed},{e:.6g},{f:.6g},{t:.6g}"
@@ -353,9 +357,9 @@ def _init(args) -> int:
             if config.dim == 3:
                 from jaxseep.plots import cell3d
 
-                cell3d.snapshot(cell).savefig(tmp, dpi=110)
+                cell3d.snapshot(cell).savefig(tmp, dpi=DPI)
             else:
-                plots.stages(cell).savefig(tmp, dpi=110)
+                plots.stages(cell).savefig(tmp, dpi=DPI)
         out["png"] = str(args.png)
     if args.json:
         print_json(report("cell init", args, out, pore=2 if config.dim == 2 else 3, units="cell",

@@ -16,7 +16,8 @@ from typing import Optional
 __all__ = ["Parser", "positive_float", "print_json", "report", "SCHEMA_VERSION", "ENVELOPE",
            "check_report", "Progress", "enable_compile_cache", "pore_count", "check_output_folder",
            "check_output_file", "check_input_file", "missing_cells", "init_message",
-           "compact_seeds"]
+           "compact_seeds", "DPI", "DPI_RANGE", "dpi_value", "check_cell_dt", "check_kmp_ratio",
+           "stability_bound"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -38,6 +39,30 @@ def positive_float(name: str):
 
     parse.__name__ = name
     return parse
+
+
+#: The resolution [dots per inch] of every PNG the CLI writes (figures, sweep plots, the cell's
+#: snapshot and force curve, ``cell init --png``).
+DPI = 300
+
+#: The ``--dpi`` values accepted: below 10 a figure is a few pixels wide, above 2400 one PNG
+#: of a paper figure (9.2 x 3.6 in) is 190 megapixels, most of a gigabyte to draw.
+DPI_RANGE = (10.0, 2400.0)
+
+
+def dpi_value(text: str) -> float:
+    """argparse ``type=`` for ``--dpi``: a number in :data:`DPI_RANGE`."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    lo, hi = DPI_RANGE
+    if not lo <= value <= hi:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"must lie in [{lo:g}, {hi:g}] dots per inch, got {text}")
+    return value
+
+
+dpi_value.__name__ = "dpi"
 
 
 def print_json(obj) -> None:
@@ -512,17 +537,83 @@ class interrupt_watchdog:
 MAX_CELL_STEPS = 10 ** 9
 
 
-def check_cell_dt(dt, config, option: str = "--dt") -> None:
-    """Refuse, before loading any cell, a time step ``dt`` [s] at which the relaxation of
-    ``config`` (``config.relax_time`` [s]) alone takes more than :data:`MAX_CELL_STEPS`
-    steps (``ValueError`` naming ``option``, with the step count). ``None``: the cell's own."""
-    if dt is None:
-        return
-    steps = float(config.relax_time) / float(dt)
+def _protocol_default(name: str):
+    """A default of the compression protocol (:func:`jaxseep.cell.compress`, whose defaults
+    :func:`jaxseep.cell.proxy_setup` shares): ``relax_time`` [s], ``check_every``, ..."""
+    import inspect
+
+    from jaxseep.cell._compress import compress  # the function itself, however re-exported
+
+    return inspect.signature(compress).parameters[name].default
+
+
+def stability_bound(config, law=None, theta=None) -> float:
+    """An upper bound [s] on the critical time step (:func:`jaxseep.dem.critical_dt`) of any
+    state of the cell ``config`` (compression at contact law ``law``, default the cell's, with
+    the values of ``theta``): computed from the recipe alone, before loading a cell.
+
+    ``critical_dt`` is ``2/w (sqrt(1 + z^2) - z) <= 2/w`` with ``w^2`` at least, for every
+    membrane particle (radius ``rm``, mass ``density`` x area (2D) or volume (3D) over its
+    mobility ``membrane_mobility``), its wall and plate stiffness (the tangent of the law at an
+    overlap of 0.1 ``rm``, ``n k_wall rm 0.1^(n-1)`` each, always counted) plus ``adhesion_k``
+    over its mass: a ``dt`` above this bound is one the library refuses after loading."""
+    from jaxseep.contact import get_law
+
+    theta = dict(theta or {})
+    n = get_law(law or config.law).n
+    rm = float(theta.get("rm", config.rm))
+    k_wall = float(theta.get("k_wall", config.kmm if config.k_wall is None else config.k_wall))
+    adhesion = float(theta.get("adhesion_k", config.adhesion_k))
+    density = float(theta.get("density", config.density))
+    measure = math.pi * rm * rm if config.dim == 2 else 4.0 * math.pi / 3.0 * rm ** 3
+    mass = density * measure / float(config.membrane_mobility)
+    stiffness = 2.0 * n * k_wall * rm * 0.1 ** (n - 1.0) + adhesion
+    return 2.0 / math.sqrt(stiffness / mass)
+
+
+def check_cell_dt(dt, config, option: str = "--dt", *, law=None, plate_speed=None,
+                  eps_max=None, theta=None) -> None:
+    """Refuse, before loading any cell, a time step ``dt`` [s] (``None``: the cell's,
+    ``config.dt``; a ``dt`` in ``theta``, ``--set dt=...``, wins) that the compression of
+    ``config`` would refuse only after loading it (``ValueError`` naming ``option`` and the
+    bound):
+
+    - one at which the protocol's relaxation (``relax_time`` of :func:`jaxseep.cell.compress`,
+      30 s) alone, or the compression at ``plate_speed`` [µm/s] to ``eps_max`` of a cell at
+      least ``rm`` high, takes more than :data:`MAX_CELL_STEPS` steps;
+    - one above :func:`stability_bound`, an upper bound on the critical time step.
+
+    Each bound is one the library's own checks imply, so no run the library accepts is
+    refused here. ``law`` and ``theta`` as the compression's; ``plate_speed`` and ``eps_max``
+    (None: the protocol's 0.025 µm/s and 0.7) name ``--plate-speed`` when they set the count."""
+    theta = dict(theta or {})
+    if "dt" in theta:
+        dt, option = theta["dt"], "--set dt"
+    given = dt is not None
+    dt = float(config.dt if dt is None else dt)
+    relax = float(_protocol_default("relax_time"))
+    steps = relax / dt
     if not steps <= MAX_CELL_STEPS:
-        raise ValueError(f"{option}: the relaxation at dt = {float(dt):.3g} s would take "
+        raise ValueError(f"{option}: the relaxation ({relax:g} s) at dt = {dt:.3g} s would take "
                          f"{steps:.3g} steps (more than {MAX_CELL_STEPS:.0e}, days of "
                          "computing); raise it")
+    speed = float(_protocol_default("plate_speed") if plate_speed is None else plate_speed)
+    eps = float(_protocol_default("eps_max") if eps_max is None else eps_max)
+    height = float(theta.get("rm", config.rm))  # a lower bound on the cell's height D
+    steps = eps * height / (speed * dt)
+    if not steps <= MAX_CELL_STEPS:
+        names = f"{option} or --plate-speed" if given else "--plate-speed"
+        raise ValueError(f"{names}: the compression to eps = {eps:g} at {speed:.3g} µm/s and dt "
+                         f"= {dt:.3g} s would take at least {steps:.3g} steps (more than "
+                         f"{MAX_CELL_STEPS:.0e}, days of computing); raise "
+                         + ("them" if given else "it"))
+    if given:
+        bound = stability_bound(config, law, theta)
+        if not dt <= bound:
+            raise ValueError(f"{option}: dt = {dt:.3g} s exceeds {bound:.3g} s, an upper bound on "
+                             "the critical time step of this cell's integrator (a membrane "
+                             "particle against the wall and plate alone); the cell's own dt is "
+                             f"{float(config.dt):g} s")
 
 
 def check_kmp_ratio(ratios, config, option: str = "--kmp-ratio") -> None:

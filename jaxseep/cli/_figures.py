@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from jaxseep.cli._common import positive_float, print_json, report
+from jaxseep.cli._common import DPI, check_output_folder, dpi_value, print_json, report
 
 # kept here (not imported from jaxseep.plots) so that parsing never imports matplotlib
 _FIGURE_NUMBERS = (3, 4, 5, 6, 7, 8, 9)
@@ -31,6 +31,7 @@ def _parse_only(text):
 
 def _figures(args) -> int:
     only = _parse_only(args.only)
+    check_output_folder(args.out, "--out")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,8 +63,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--only", default=None, help="comma-separated figure numbers, e.g. 3,8")
     p.add_argument("--format", default="png", choices=_FORMATS, help="file format (png)")
-    p.add_argument("--dpi", type=positive_float("dpi"), default=300.0,
-                   help="resolution of PNG files (default 300)")
+    p.add_argument("--dpi", type=dpi_value, default=float(DPI),
+                   help=f"resolution of PNG files, 10 to 2400 (default {DPI})")
     p.add_argument("--palette", action="store_true",
                    help="128-colour palette PNGs, ~4x smaller (used for docs/figures)")
     p.add_argument("--title", action=argparse.BooleanOptionalAction, default=True,

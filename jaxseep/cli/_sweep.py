@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from jaxseep.cli._common import positive_float, print_json, report
+from jaxseep.cli._common import DPI, dpi_value, positive_float, print_json, report
 
 #: options (argparse ``dest``) of each mode; ``--law``, ``--out``, ``--json`` are shared
 _ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output", "units")
@@ -87,7 +87,11 @@ def _ratio_list(text: str) -> np.ndarray:
             if len(parts) != 3:
                 raise argparse.ArgumentTypeError(
                     f"a range is START:STOP:NUM (linear, NUM >= 2 values), got {text!r}")
-            values = np.linspace(parts[0], parts[1], _count(parts[2], text))
+            if not all(math.isfinite(v) and v > 0 for v in parts[:2]):
+                raise argparse.ArgumentTypeError(
+                    f"range ends must be positive and finite, got {text!r}")
+            with np.errstate(all="ignore"):  # the values are checked below
+                values = np.linspace(parts[0], parts[1], _count(parts[2], text))
         else:
             values = np.asarray([float(p) for p in text.split(",")], float)
     except ValueError:
@@ -281,7 +285,8 @@ def _sweep_analytic(args) -> int:
 
 def _sweep_dem(args) -> int:
     from jaxseep.cell import PAPER_TABLE, CellConfig, load_cell
-    from jaxseep.cli._common import Progress, enable_compile_cache, init_message
+    from jaxseep.cli._common import (Progress, check_cell_dt, check_kmp_ratio,
+                                     enable_compile_cache, init_message)
     from jaxseep.sweep import sweep_cell
 
     if args.eps_max is not None and not args.eps_max < 1:
@@ -291,6 +296,9 @@ def _sweep_dem(args) -> int:
     seeds = [args.seed] if args.seed is not None else (args.seeds or [0])
     ratios = np.asarray(sorted(PAPER_TABLE) if args.kmp_ratio is None else args.kmp_ratio, float)
     config = CellConfig.small() if args.small else CellConfig()
+    check_kmp_ratio(ratios.tolist(), config)
+    check_cell_dt(args.dt, config, law=args.law, plate_speed=args.plate_speed,
+                  eps_max=args.eps_max)
     cell_name = "small" if args.small else "default"
     enable_compile_cache()
     missing = init_message(seeds, config)
@@ -495,8 +503,8 @@ def register(subparsers) -> None:
                    "± std, with the paper's table for the default cell")
     c.add_argument("--table", default=None, metavar="FILE.csv",
                    help="also write the tidy table (CSV) here, beside an --out plot")
-    c.add_argument("--dpi", type=positive_float("dpi"), default=300.0,
-                   help="resolution of a PNG plot (default 300)")
+    c.add_argument("--dpi", type=dpi_value, default=float(DPI),
+                   help=f"resolution of a PNG plot, 10 to 2400 (default {DPI})")
     c.add_argument("--title", action=argparse.BooleanOptionalAction, default=True,
                    help="a title above the plot: the law, pore and fixed values (default: yes)")
     c.add_argument("--json", action="store_true",

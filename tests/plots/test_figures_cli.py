@@ -46,6 +46,32 @@ def test_figures_bad_arguments_exit_2_with_one_line(tmp_path, capsys, args, need
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.parametrize("args, needle", [
+    (["--out", "{tmp}/file.txt"], "--out"),  # an existing file
+    (["--out", "{tmp}/file.txt/x.png"], "--out"),  # a parent that is a file
+    (["--out", "{tmp}/file.txt/x/out"], "--out"),
+    (["--dpi", "1e308"], "--dpi"),
+    (["--dpi", "1e-308"], "--dpi"),
+    (["--dpi", "5"], "--dpi"),
+    (["--dpi", "nan"], "--dpi"),
+])
+def test_figures_bad_out_or_dpi_is_refused_before_any_figure(tmp_path, capsys, monkeypatch,
+                                                             args, needle):
+    import jaxseep.plots
+
+    monkeypatch.setattr(jaxseep.plots, "save_figures",
+                        lambda *a, **k: pytest.fail("figures computed on a bad input"))
+    (tmp_path / "file.txt").write_text("x")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    try:
+        code = main(["figures", "--out", str(tmp_path / "x"), *args])
+    except SystemExit as stop:  # argparse's own errors
+        code = stop.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and needle in err[0], err
+    assert (tmp_path / "file.txt").read_text() == "x" and not (tmp_path / "x").exists()
+
+
 def test_advise_json_contract(capsys):
     assert main(["advise", *BASE, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
