@@ -21,13 +21,15 @@ Units: µm, s, nN (stiffnesses in nN/µm^2 = 1e3 N/m^2).
 """
 
 from jaxseep.cell._build import Cell, initialise_cell
-from jaxseep.cell._compress import (STATE_PARAMS, Compression, CompressionStart, apply_theta,
+from jaxseep.cell._compress import (PROTOCOL_DEFAULTS, STATE_PARAMS, Compression,
+                                    CompressionStart, apply_theta,
                                     compress, compress_ensemble, compress_scan,
                                     compression_start, default_observers, eps_star_summary,
                                     point_values, prepare)
 from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_params, cell_scene,
                                   float_dtype)
-from jaxseep.cell._ensemble import ESTIMATORS, EnsembleGradient, ensemble_gradient, mean_ci95
+from jaxseep.cell._ensemble import (ESTIMATORS, EnsembleGradient, ensemble_gradient, hybrid_ci95,
+                                    mean_ci95)
 from jaxseep.cell._detect import (SeepageTest, gap_signed_distances, inside_polygon, nearest_gap,
                                   probe_distances, seepage_test)
 from jaxseep.cell._detect3d import (inside_mesh, membrane_triangles, nearest_triangle,
@@ -62,10 +64,11 @@ __all__ = [
     # the one loop and the compression
     "Observer", "LoopState", "loop_start", "interval_scan", "run_intervals", "concat_records",
     "ExactSeepage", "PlateForce", "FirstSeepage", "default_observers", "prepare", "Compression", "compress",
+    "PROTOCOL_DEFAULTS",
     "compress_ensemble", "CompressionStart", "compression_start", "compress_scan",
     "eps_star_summary", "point_values",
     # the seed-mean eps* and its derivative with intervals
-    "ensemble_gradient", "EnsembleGradient", "ESTIMATORS", "mean_ci95",
+    "ensemble_gradient", "EnsembleGradient", "ESTIMATORS", "mean_ci95", "hybrid_ci95",
     # proxies of eps* and gradients
     "ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "SeepageProxies", "GradResult", "MeanGradResult",
     "STATE_PARAMS", "proxy_setup", "run_proxies", "eps_proxy", "eps_proxy_grad",

@@ -220,9 +220,16 @@ def _relax(scene, nm, params, state, relax_time, check_every, chunk_intervals, *
     return scene, state, seeped, first, n_relax, count
 
 
+#: The compression protocol's defaults (:func:`compress`, :func:`jaxseep.cell.proxy_setup`):
+#: plate speed [µm/s], largest strain, relaxation before the plate moves [s], steps per check.
+PROTOCOL_DEFAULTS = {"plate_speed": 0.025, "eps_max": 0.7, "relax_time": 30.0, "check_every": 25}
+
+
 def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] = None,
-             plate_speed: float = 0.025, dt: Optional[float] = None, eps_max: float = 0.7,
-             relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 80,
+             plate_speed: float = PROTOCOL_DEFAULTS["plate_speed"], dt: Optional[float] = None,
+             eps_max: float = PROTOCOL_DEFAULTS["eps_max"],
+             relax_time: float = PROTOCOL_DEFAULTS["relax_time"],
+             check_every: int = PROTOCOL_DEFAULTS["check_every"], chunk_intervals: int = 80,
              progress: Optional[Callable[[str, int, int], None]] = None,
              checkpoint: Optional[str] = None, resume: bool = False,
              max_chunks: Optional[int] = None, trajectory: bool = False,

@@ -13,6 +13,19 @@ at steps large against the spacing of the jumps:
 - ``"spsa"``: simultaneous perturbation with antithetic pairs, ``θ ± c Δ∘θ`` with ``Δ`` random
   signs (seeded), ``g_i = (ε*(+) - ε*(-)) / (2 c θ_i Δ_i)``, averaged over ``n_directions``;
   ``2 n_directions`` runs per seed whatever ``P``.
+- ``"proxy"``: each seed's forward-mode derivative of a differentiable proxy
+  (:func:`jaxseep.cell.eps_proxy_grad`): the event-time proxy's derivative over the last
+  ``window`` chunks before its crossing (``proxy_window``, default 2; ``None``: the whole run),
+  or, with ``proxy_kind="smooth"``, the smoothed first failure ``ε_τ`` differentiated through
+  the whole run. One plain run plus one differentiated run per seed whatever ``P``; it sees the
+  slope within a packing's smooth piece, not the switches of the critical site, so it is biased
+  wherever the switches carry the trend (docs/cell.md, "Ensemble gradients").
+- ``"hybrid"``: the proxy as a control variate of the finite differences (multi-fidelity Monte
+  Carlo): the proxy on every seed, central differences on the first ``n_fd`` of them,
+  ``μ = ȳ_K + β (x̄_N - x̄_K)`` with ``β = cov(x, y) / var(x)`` over the ``K`` seeds with
+  both; its variance ``s_y^2 / K (1 - (1 - K/N) ρ^2)``. It gains over the finite differences of
+  ``K`` seeds by the factor ``1 / (1 - (1 - K/N) ρ^2)`` in runs only where the per-seed
+  correlation ``ρ`` of the two estimates is high.
 
 The interval is a Student-t 95% interval over the seeds (each seed's estimate is one sample);
 a seed whose run did not seep at one of its points (held to ``eps_max``, or seeped before the
@@ -29,11 +42,12 @@ import numpy as np
 
 from jaxseep.cell._build import Cell
 from jaxseep.cell._compress import compress, point_values, prepare
+from jaxseep.cell._proxies import eps_proxy_grad, proxy_setup
 
-__all__ = ["EnsembleGradient", "ensemble_gradient", "ESTIMATORS", "mean_ci95"]
+__all__ = ["EnsembleGradient", "ensemble_gradient", "ESTIMATORS", "mean_ci95", "hybrid_ci95"]
 
 #: The estimators of :func:`ensemble_gradient`.
-ESTIMATORS = ("fd", "spsa")
+ESTIMATORS = ("fd", "spsa", "proxy", "hybrid")
 
 
 def mean_ci95(samples) -> tuple:
@@ -60,8 +74,12 @@ class EnsembleGradient:
     - ``per_seed``: name -> each seed's estimate (None where a run did not seep).
     - ``n_used``: name -> seeds in the mean; ``eps_star``: each seed's ``ε*`` at ``values``.
     - ``values``: the point; ``steps``: name -> the step ``h`` (fd) or ``c θ_i`` (spsa).
-    - ``plain_runs``: compressions run (the cost); ``estimator``; ``plateau``: for ``fd`` with
-      ``check_plateau``, name -> ``{"half_step": estimate, "ci95": ..., "agrees": bool}``.
+    - ``plain_runs``: compressions run (the cost); ``grad_runs``: differentiated proxy runs
+      (``proxy``, ``hybrid``; each costs a few plain runs, ``benchmarks/results/
+      ensemble_estimators.json``); ``estimator``; ``plateau``: for ``fd`` with
+      ``check_plateau``, name -> ``{"half_step": estimate, "ci95": ..., "agrees": bool}``;
+      ``correlation``: for ``hybrid``, name -> the per-seed correlation of proxy and finite
+      differences (``ρ`` of the module docstring).
     """
 
     estimator: str
@@ -75,6 +93,8 @@ class EnsembleGradient:
     eps_star: list
     plain_runs: int
     plateau: Optional[dict] = None
+    grad_runs: int = 0
+    correlation: Optional[Dict[str, float]] = None
 
     def as_dict(self) -> dict:
         """The ``--ensemble-grad`` part of ``jaxseep cell --json``."""
@@ -90,13 +110,41 @@ class EnsembleGradient:
                "d_eps_star_per_seed": {k: [num(v) for v in vs]
                                        for k, vs in self.per_seed.items()},
                "ensemble_grad_n_used": dict(self.n_used),
-               "ensemble_grad_plain_runs": self.plain_runs}
+               "ensemble_grad_plain_runs": self.plain_runs,
+               "ensemble_grad_differentiated_runs": self.grad_runs}
+        if self.correlation is not None:
+            out["ensemble_grad_correlation"] = {k: num(v) for k, v in self.correlation.items()}
         if self.plateau is not None:
             out["ensemble_grad_plateau"] = {
                 k: {"half_step": num(p["half_step"]),
                     "ci95": [num(p["ci95"][0]), num(p["ci95"][1])], "agrees": p["agrees"]}
                 for k, p in self.plateau.items()}
         return out
+
+
+def hybrid_ci95(y, x_paired, x_all) -> tuple:
+    """``(mean, (lo, hi), rho)``: the control-variate estimate of the mean of ``y`` (the seeds'
+    finite differences) with ``x_paired`` (the proxy on the same seeds) and ``x_all`` (the
+    proxy on every seed, a superset), ``μ = ȳ + β (x̄_all - x̄)``; its Student-t 95% interval
+    with ``K - 2`` degrees of freedom (``K``: the paired seeds). NaN bounds for ``K < 3``."""
+    from scipy.stats import t as student_t
+
+    pairs = [(a, b) for a, b in zip(y, x_paired) if a is not None and b is not None
+             and math.isfinite(a) and math.isfinite(b)]
+    xs = np.asarray([v for v in x_all if v is not None and math.isfinite(v)], float)
+    k = len(pairs)
+    if k < 3:
+        m = float(np.mean([a for a, _ in pairs])) if pairs else math.nan
+        return m, (math.nan, math.nan), math.nan
+    yk, xk = (np.asarray(v, float) for v in zip(*pairs))
+    sx, sy = xk.std(ddof=1), yk.std(ddof=1)
+    rho = float(np.corrcoef(xk, yk)[0, 1]) if sx > 0 and sy > 0 else 0.0
+    beta = rho * sy / sx if sx > 0 else 0.0
+    n = max(int(xs.size), k)
+    mean = float(yk.mean() + beta * (xs.mean() - xk.mean()))
+    var = sy ** 2 / k * (1.0 - (1.0 - k / n) * rho ** 2)
+    half = float(student_t.ppf(0.975, k - 2) * math.sqrt(var))
+    return mean, (mean - half, mean + half), rho
 
 
 def _point(cell, kmp_ratio, names, law, dt):
@@ -107,17 +155,20 @@ def _point(cell, kmp_ratio, names, law, dt):
 def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
                       wrt: Sequence[str] = ("kmp",), *, estimator: str = "fd",
                       rel_step: float = 0.05, n_directions: int = 2, rng_seed: int = 0,
-                      check_plateau: bool = False, progress=None, base=None,
-                      **compress_kw) -> EnsembleGradient:
+                      check_plateau: bool = False, n_fd: Optional[int] = None,
+                      proxy_kind: str = "event", proxy_window: Optional[int] = 2,
+                      progress=None, base=None, **compress_kw) -> EnsembleGradient:
     """The derivative of the seed-mean ``ε*`` of ``cells`` (one packing per seed, same recipe)
     at ``kmp/kmm = kmp_ratio`` with respect to ``wrt`` (:class:`jaxseep.dem.Params` fields such
     as ``kmp``, ``kmm``, ``k_cytoplasm``, ``drag``, and ``rm``, ``rp``, ``bond_rest``), with a 95%
     confidence interval from the seeds (see the module docstring). ``rel_step``: the step as a
     fraction of each parameter's value; ``compress_kw``: :func:`jaxseep.cell.compress`'s
     protocol (``plate_speed``, ``eps_max``, ...). ``base``: the :class:`Compression` of each
-    cell at the point, if already run (saves one run per seed). ``progress(label, done,
-    total)`` is called after each run. Raises ``ValueError`` naming the argument before any
-    run."""
+    cell at the point, if already run (saves one run per seed). ``n_fd``: for ``hybrid``, the
+    seeds (the first ``n_fd`` cells) that also get finite differences (default half, at least
+    3); ``proxy_kind`` (``"event"`` or ``"smooth"``) and ``proxy_window``: the proxy of
+    ``proxy`` and ``hybrid``. ``progress(label, done, total)`` is called after each run.
+    Raises ``ValueError`` naming the argument before any run."""
     cells = list(cells)
     wrt = tuple(wrt)
     if not cells:
@@ -130,6 +181,15 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
         raise ValueError(f"rel_step: must lie in (0, 0.5), got {rel_step!r}")
     if not (isinstance(n_directions, int) and n_directions >= 1):
         raise ValueError(f"n_directions: must be a positive integer, got {n_directions!r}")
+    if proxy_kind not in ("event", "smooth"):
+        raise ValueError(f"proxy_kind: expected 'event' or 'smooth', got {proxy_kind!r}")
+    if proxy_window is not None and not (isinstance(proxy_window, int) and proxy_window >= 1):
+        raise ValueError(f"proxy_window: must be None or a positive integer, got {proxy_window!r}")
+    if estimator == "hybrid":
+        n_fd = max(3, len(cells) // 2) if n_fd is None else n_fd
+        if not (isinstance(n_fd, int) and 3 <= n_fd <= len(cells)):
+            raise ValueError(f"n_fd: must be an integer from 3 to the number of cells "
+                             f"({len(cells)}), got {n_fd!r}")
     law, dt = compress_kw.get("law"), compress_kw.get("dt")
     values = _point(cells[0], kmp_ratio, wrt, law, dt)  # ValueError for unknown names
     for name, v in values.items():
@@ -137,10 +197,12 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
             raise ValueError(f"wrt: {name} = {v!r} must be positive to take a relative step")
     if base is not None and len(base) != len(cells):
         raise ValueError(f"base: one Compression per cell, got {len(base)} for {len(cells)}")
-    runs = {"n": 0}
-    total = len(cells) * ((0 if base is not None else 1)
-                          + (2 * len(wrt) * (2 if check_plateau else 1) if estimator == "fd"
-                             else 2 * n_directions))
+    runs = {"n": 0, "grad": 0}
+    n_cd = n_fd if estimator == "hybrid" else len(cells)
+    total = (len(cells) * (0 if base is not None else 1)
+             + n_cd * 2 * len(wrt) * (2 if check_plateau else 1) * (estimator in ("fd", "hybrid"))
+             + len(cells) * 2 * n_directions * (estimator == "spsa")
+             + len(cells) * (estimator in ("proxy", "hybrid")))
 
     def eps(cell, theta):
         r = compress(cell, kmp_ratio, theta=theta, **compress_kw)
@@ -151,16 +213,47 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
 
     base = ([eps(c, None) for c in cells] if base is None else [r.eps_star for r in base])
 
+    def proxy_derivatives():
+        kw = {k: v for k, v in compress_kw.items()
+              if k in ("law", "plate_speed", "dt", "eps_max", "relax_time", "check_every")}
+        window = None if proxy_kind == "smooth" else proxy_window
+        per = {name: [] for name in wrt}
+        for c in cells:
+            g = eps_proxy_grad(proxy_setup(c, kmp_ratio, **kw), wrt, window=window)
+            runs["grad"] += 1
+            runs["n"] += 1 if window is not None else 0  # the plain run that finds the window
+            if progress is not None:
+                progress("ensemble gradient", runs["n"] + runs["grad"], total)
+            eps_g, d = ((g.eps_smooth, g.d_eps_smooth) if proxy_kind == "smooth"
+                        else (g.eps_proxy, g.d_eps_proxy))
+            for name in wrt:
+                v = d[name]
+                per[name].append(v if math.isfinite(eps_g) and math.isfinite(v) else None)
+        return per
+
     def central(name, h):
         per = []
-        for c in cells:
+        for c in cells[:n_cd]:
             hi = eps(c, {name: values[name] + h})
             lo = eps(c, {name: values[name] - h})
             per.append(None if hi is None or lo is None else (hi - lo) / (2.0 * h))
         return per
 
-    per_seed, steps, plateau = {}, {}, None
-    if estimator == "fd":
+    per_seed, steps, plateau, rho = {}, {}, None, None
+    mean, ci, used = {}, {}, {}
+    if estimator in ("proxy", "hybrid"):
+        x = proxy_derivatives()
+    if estimator == "proxy":
+        per_seed = x
+    elif estimator == "hybrid":
+        rho = {}
+        for name in wrt:
+            steps[name] = rel_step * values[name]
+            y = central(name, steps[name])
+            per_seed[name] = y + [None] * (len(cells) - n_cd)
+            mean[name], ci[name], rho[name] = hybrid_ci95(y, x[name][:n_cd], x[name])
+            used[name] = sum(v is not None for v in y)
+    elif estimator == "fd":
         for name in wrt:
             steps[name] = rel_step * values[name]
             per_seed[name] = central(name, steps[name])
@@ -192,9 +285,10 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
         for i, n in enumerate(wrt):
             per_seed[n] = [sums[s][i] / n_directions if ok[s] else None
                            for s in range(len(cells))]
-    mean, ci, used = {}, {}, {}
     for name in wrt:
-        mean[name], ci[name], used[name] = mean_ci95(per_seed[name])
+        if name not in mean:
+            mean[name], ci[name], used[name] = mean_ci95(per_seed[name])
     return EnsembleGradient(estimator=estimator, wrt=wrt, values=values, steps=steps,
                             d_eps_star_mean=mean, ci95=ci, per_seed=per_seed, n_used=used,
-                            eps_star=base, plain_runs=runs["n"], plateau=plateau)
+                            eps_star=base, plain_runs=runs["n"], plateau=plateau,
+                            grad_runs=runs["grad"], correlation=rho)

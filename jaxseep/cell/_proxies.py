@@ -105,7 +105,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep import analytic
-from jaxseep.cell._compress import (STATE_PARAMS, _n_compress, _n_relax, apply_theta,
+from jaxseep.cell._compress import (PROTOCOL_DEFAULTS, STATE_PARAMS, _n_compress, _n_relax, apply_theta,
                                     point_values, prepare)
 from jaxseep.cell._detect import gap_signed_distances, inside_polygon, probe_distances
 from jaxseep.cell._loop import FirstSeepage, Observer, _vm, interval_scan, loop_start
@@ -270,8 +270,10 @@ class ProxySetup:
 
 
 def proxy_setup(cell, kmp_ratio: Optional[float] = None, *, law: Optional[str] = None,
-                plate_speed: float = 0.025, dt: Optional[float] = None, eps_max: float = 0.7,
-                relax_time: float = 30.0, check_every: int = 25, chunk_intervals: int = 10,
+                plate_speed: float = PROTOCOL_DEFAULTS["plate_speed"], dt: Optional[float] = None,
+                eps_max: float = PROTOCOL_DEFAULTS["eps_max"],
+                relax_time: float = PROTOCOL_DEFAULTS["relax_time"],
+                check_every: int = PROTOCOL_DEFAULTS["check_every"], chunk_intervals: int = 10,
                 proxy: Optional[ProxyConfig] = None, stop_early: bool = True) -> ProxySetup:
     """The setup of a proxy run of ``cell`` at ``kmp/kmm = kmp_ratio``: same protocol, arguments
     and defaults as :func:`jaxseep.cell.compress` (relaxation for ``relax_time`` at this kmp, then

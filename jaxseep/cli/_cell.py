@@ -93,6 +93,12 @@ def _ensemble_wrt(args) -> tuple:
                          "seeds)")
     if not 0 < args.grad_step < 0.5:
         raise ValueError(f"--grad-step must lie in (0, 0.5), got {args.grad_step}")
+    k = args.fd_seeds
+    if k is not None and (args.estimator != "hybrid" or not 3 <= k <= args.seeds):
+        raise ValueError(f"--fd-seeds: with --estimator hybrid, from 3 to --seeds "
+                         f"({args.seeds}), got {k}")
+    if args.estimator == "hybrid" and args.seeds < 3:
+        raise ValueError("--estimator hybrid needs --seeds N with N >= 3")
     return wrt
 
 
@@ -160,6 +166,7 @@ def _compress(args) -> int:
                 raise ValueError("--ensemble-grad: not with --set (the point is the recipe's)")
             eg = ensemble_gradient(cells, args.kmp_ratio, wrt, estimator=args.estimator,
                                    rel_step=args.grad_step, check_plateau=args.plateau,
+                                   n_fd=args.fd_seeds,
                                    base=results, progress=bar, law=args.law,
                                    plate_speed=args.plate_speed, dt=args.dt,
                                    eps_max=args.eps_max)
@@ -202,7 +209,8 @@ def _compress(args) -> int:
                           status=statuses.pop() if len(statuses) == 1 else "mixed"))
         return 0
     for r in results:
-        where = (f"membrane triangle {r.gap} (particles "
+        where = ("" if r.gap is None else
+                 f"membrane triangle {r.gap} (particles "
                  f"{', '.join(map(str, _triangle_of(config, r.gap)))})" if config.dim == 3
                  else f"membrane gap {r.gap}-{(r.gap + 1) % r.n_membrane}")
         head = (f"ε* = {r.eps_star:.4f} (particle {r.seeped_particle}, {where}, "
@@ -227,7 +235,8 @@ def _compress(args) -> int:
             m, (lo, hi) = eg.d_eps_star_mean[name], eg.ci95[name]
             print(f"dε*/d{name} (mean over {eg.n_used[name]} seeds, {args.estimator}) = {m:.4g}"
                   f", 95% interval [{lo:.4g}, {hi:.4g}] per unit of {name}")
-        print(f"ensemble gradient: {eg.plain_runs} compressions")
+        more = f" and {eg.grad_runs} differentiated runs" if eg.grad_runs else ""
+        print(f"ensemble gradient: {eg.plain_runs} compressions{more}")
     print(f"wall time {wall:.1f} s")
     return 0
 
@@ -439,10 +448,17 @@ def register(subparsers) -> None:
                    help="with --seeds N >= 2: the derivative of the seed-mean ε* with respect "
                    "to these parameters (per unit), with a 95%% interval over the seeds, from "
                    "the exact ε* of the same packings at shifted values")
-    p.add_argument("--estimator", default="fd", choices=("fd", "spsa"),
+    p.add_argument("--estimator", default="fd", choices=("fd", "spsa", "proxy", "hybrid"),
                    help="with --ensemble-grad: shared-seed central differences (fd, 2 runs "
-                   "per parameter and seed) or simultaneous perturbation with antithetic pairs "
-                   "(spsa, 2 runs per direction and seed) (default fd)")
+                   "per parameter and seed), simultaneous perturbation with antithetic pairs "
+                   "(spsa, 2 runs per direction and seed), the differentiable proxy's "
+                   "derivative (proxy, one differentiated run per seed; misses the switches "
+                   "of the critical site), or the proxy as a control variate of the finite "
+                   "differences on the first --fd-seeds seeds (hybrid) (default fd; "
+                   "docs/cell.md, 'Ensemble gradients')")
+    p.add_argument("--fd-seeds", type=int, default=None, metavar="K",
+                   help="with --estimator hybrid: the seeds (the first K) that also get "
+                   "finite differences (default half, at least 3)")
     p.add_argument("--grad-step", type=positive_float("grad-step"), default=0.05,
                    help="with --ensemble-grad: the step as a fraction of each value "
                    "(default 0.05)")

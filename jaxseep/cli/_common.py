@@ -538,13 +538,11 @@ MAX_CELL_STEPS = 10 ** 9
 
 
 def _protocol_default(name: str):
-    """A default of the compression protocol (:func:`jaxseep.cell.compress`, whose defaults
-    :func:`jaxseep.cell.proxy_setup` shares): ``relax_time`` [s], ``check_every``, ..."""
-    import inspect
+    """A default of the compression protocol (:data:`jaxseep.cell.PROTOCOL_DEFAULTS`):
+    ``relax_time`` [s], ``plate_speed`` [µm/s], ``eps_max``, ``check_every``."""
+    from jaxseep.cell import PROTOCOL_DEFAULTS
 
-    from jaxseep.cell._compress import compress  # the function itself, however re-exported
-
-    return inspect.signature(compress).parameters[name].default
+    return PROTOCOL_DEFAULTS[name]
 
 
 def stability_bound(config, law=None, theta=None) -> float:

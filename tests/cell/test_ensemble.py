@@ -44,6 +44,54 @@ def test_spsa_with_one_parameter_and_direction_is_central_differences(cells, fd)
     assert sp.plain_runs == fd.plain_runs
 
 
+def test_the_proxy_estimator_is_the_mean_of_each_seeds_proxy_derivative(cells):
+    pr = jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="proxy", **KW)
+    g = jc.eps_proxy_grad(jc.proxy_setup(cells[1], RATIO, **KW), ("kmp",), window=2)
+    assert pr.per_seed["kmp"][1] == pytest.approx(g.d_eps_proxy["kmp"], rel=1e-12)
+    assert pr.d_eps_star_mean["kmp"] == pytest.approx(np.mean(pr.per_seed["kmp"]))
+    assert pr.grad_runs == 2 and pr.plain_runs == 2 * 2  # the point, the window's plain run
+    assert pr.as_dict()["ensemble_grad_differentiated_runs"] == 2
+
+
+def test_hybrid_differences_the_first_seeds_and_corrects_with_the_proxy(cells, fd):
+    members = [cells[0], cells[1], cells[0]]
+    hy = jc.ensemble_gradient(members, RATIO, ("kmp",), estimator="hybrid", n_fd=3,
+                              rel_step=0.1, **KW)
+    y = fd.per_seed["kmp"] + fd.per_seed["kmp"][:1]
+    np.testing.assert_allclose(hy.per_seed["kmp"], y, rtol=1e-12)
+    # K = N: the control variate's correction vanishes and the estimate is the plain mean
+    assert hy.d_eps_star_mean["kmp"] == pytest.approx(np.mean(y), rel=1e-12)
+    assert hy.plain_runs == 3 + 3 * 2 + 3 and hy.grad_runs == 3
+    assert -1.0 <= hy.correlation["kmp"] <= 1.0
+
+
+def test_hybrid_ci95_is_the_control_variate_estimate_and_variance():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=40)
+    y = 2.0 * x + 0.1 * rng.normal(size=40) + 1.0
+    k = 10
+    m, (lo, hi), rho = jc.hybrid_ci95(list(y[:k]), list(x[:k]), list(x))
+    beta = rho * y[:k].std(ddof=1) / x[:k].std(ddof=1)
+    assert m == pytest.approx(y[:k].mean() + beta * (x.mean() - x[:k].mean()), rel=1e-12)
+    assert rho == pytest.approx(np.corrcoef(x[:k], y[:k])[0, 1], rel=1e-12)
+    # the interval of K paired seeds shrinks by sqrt(1 - (1 - K/N) rho^2) against plain FD's
+    _, (plo, phi), _ = jc.mean_ci95(y[:k])
+    from scipy.stats import t
+    ratio = (hi - lo) / (phi - plo)
+    want = math.sqrt(1 - (1 - k / 40) * rho ** 2) * t.ppf(0.975, k - 2) / t.ppf(0.975, k - 1)
+    assert ratio == pytest.approx(want, rel=1e-10) and ratio < 0.6
+    assert abs(m - 1.0 - 2.0 * x.mean()) < abs(y[:k].mean() - 1.0 - 2.0 * x.mean()) + 0.05
+    assert math.isnan(jc.hybrid_ci95([1.0, 2.0], [1.0, 2.0], [1.0, 2.0, 3.0])[1][0])
+
+
+def test_the_cli_offers_every_estimator_of_the_library():
+    from jaxseep.cli import build_parser
+
+    act = next(a for a in build_parser()._subparsers._group_actions[0].choices["cell"]._actions
+               if "--estimator" in a.option_strings)
+    assert tuple(act.choices) == jc.ESTIMATORS
+
+
 def test_mean_ci95_is_the_student_t_interval():
     m, (lo, hi), n = jc.mean_ci95([1.0, 2.0, 3.0, None, math.nan])
     assert n == 3 and m == 2.0 and hi - m == pytest.approx(4.302652729911275 * 1.0 / math.sqrt(3))
@@ -52,7 +100,9 @@ def test_mean_ci95_is_the_student_t_interval():
 
 @pytest.mark.parametrize("kw,name", [(dict(estimator="x"), "estimator"),
                                      (dict(wrt=("nope",)), "wrt"),
-                                     (dict(rel_step=0.9), "rel_step")])
+                                     (dict(rel_step=0.9), "rel_step"),
+                                     (dict(estimator="hybrid", n_fd=5), "n_fd"),
+                                     (dict(estimator="proxy", proxy_kind="x"), "proxy_kind")])
 def test_bad_arguments_are_refused_before_any_run(cells, kw, name):
     args = dict(wrt=("kmp",))
     args.update(kw)
