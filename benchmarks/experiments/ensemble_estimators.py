@@ -12,6 +12,10 @@ runs (docs/cell.md, "Ensemble gradients"). Reads the runs of
 - **fd** (``ensemble_gradient(estimator="fd")``) on ``--subset`` seeds: 2 runs per seed and
   parameter; **spsa** on the same number of seeds: one antithetic pair per seed (2 runs) for
   every parameter at once;
+- **proxy** (the event-time proxy's windowed derivative) and **smooth** (the smoothed first
+  failure's derivative through the whole run) on the same number of seeds, one differentiated
+  run each; **hybrid_proxy**, **hybrid_smooth**: the proxy as a control variate of the finite
+  differences on half of the subset (``jaxseep.cell.hybrid_ci95``);
 - for each, over ``--draws`` random subsets of the seeds: the mean estimate (its bias against the
   reference), the fraction of intervals that contain the reference (coverage), the fraction that
   exclude zero where the reference does, and the cost per parameter. Subsets are drawn from the
@@ -27,8 +31,8 @@ import sys
 
 import numpy as np
 
-from benchmarks.experiments.ensemble_reference import (PARAMS, RATIOS, REL_STEP, read_runs,
-                                                       spsa_signs)
+from benchmarks.experiments.ensemble_reference import (PARAMS, PROXY_KINDS, RATIOS, REL_STEP,
+                                                       read_runs, spsa_signs)
 
 
 def _ci(x):
@@ -41,7 +45,8 @@ def _ci(x):
 def per_seed(runs: dict, ratio: float, rel_step: float = REL_STEP):
     """``{"fd": {param: {seed: d}}, "spsa": {param: {seed: d}}, "base": {seed: eps}}`` from the
     finished runs (None where a run did not seep). Derivatives per unit of the parameter."""
-    out = {"fd": {p: {} for p in PARAMS}, "spsa": {p: {} for p in PARAMS}, "base": {}}
+    out = {"fd": {p: {} for p in PARAMS}, "spsa": {p: {} for p in PARAMS}, "base": {},
+           "proxy": {k: {p: {} for p in PARAMS} for k in PROXY_KINDS}, "proxy_wall_s": []}
     seeds = sorted({r["seed"] for r in runs.values() if r["ratio"] == ratio})
     for s in seeds:
         b = runs.get(f"{ratio}/{s}/base")
@@ -55,6 +60,14 @@ def per_seed(runs: dict, ratio: float, rel_step: float = REL_STEP):
                 d = (None if hi["eps_star"] is None or lo["eps_star"] is None
                      else (hi["eps_star"] - lo["eps_star"]) / (2 * rel_step * v))
                 out["fd"][p][s] = d
+        for kind in PROXY_KINDS:
+            g = runs.get(f"{ratio}/{s}/proxy/{kind}")
+            if g is not None:
+                out["proxy_wall_s"].append(g["wall_s"])
+                ok = g["eps_proxy"] is not None and math.isfinite(g["eps_proxy"])
+                for p in PARAMS:
+                    v = g["d"].get(p)
+                    out["proxy"][kind][p][s] = v if ok and v is not None else None
         hi, lo = runs.get(f"{ratio}/{s}/spsa/0/+1"), runs.get(f"{ratio}/{s}/spsa/0/-1")
         if hi and lo and hi["eps_star"] is not None and lo["eps_star"] is not None:
             signs = spsa_signs(s)[0]
@@ -85,6 +98,37 @@ def score(samples: dict, ref: float, ref_excludes_zero: bool, subset: int, draws
             "coverage_of_reference": cover / draws,
             "excludes_zero_with_reference_sign": excl / draws if ref_excludes_zero else None,
             "mean_ci_width": float(np.mean(widths))}
+
+
+def score_hybrid(fd: dict, proxy: dict, ref: float, ref_excludes_zero: bool, subset: int,
+                 n_fd: int, draws: int, rng) -> dict:
+    """The hybrid on random subsets: the proxy on ``subset`` seeds, the finite differences on
+    ``n_fd`` of them (``jaxseep.cell.hybrid_ci95``)."""
+    from jaxseep.cell import hybrid_ci95
+
+    seeds = [s for s in proxy if proxy[s] is not None and fd.get(s) is not None]
+    if len(seeds) < subset:
+        return {"available_seeds": len(seeds), "note": f"fewer than {subset} seeds with both"}
+    est, cover, excl, widths, rhos = [], 0, 0, [], []
+    for _ in range(draws):
+        pick = list(rng.choice(seeds, size=subset, replace=False))
+        m, (lo, hi), rho = hybrid_ci95([fd[s] for s in pick[:n_fd]],
+                                       [proxy[s] for s in pick[:n_fd]], [proxy[s] for s in pick])
+        est.append(m)
+        rhos.append(rho)
+        cover += lo <= ref <= hi
+        excl += (lo > 0 or hi < 0) and (np.sign(m) == np.sign(ref))
+        widths.append(hi - lo)
+    est = np.asarray(est)
+    both = np.array([[fd[s], proxy[s]] for s in seeds])
+    return {"available_seeds": len(seeds), "subset": subset, "n_fd": n_fd, "draws": draws,
+            "mean_estimate": float(est.mean()), "bias": float(est.mean() - ref),
+            "rmse": float(np.sqrt(np.mean((est - ref) ** 2))),
+            "coverage_of_reference": cover / draws,
+            "excludes_zero_with_reference_sign": excl / draws if ref_excludes_zero else None,
+            "mean_ci_width": float(np.mean(widths)),
+            "correlation_all_seeds": float(np.corrcoef(both.T)[0, 1]),
+            "mean_correlation_in_subsets": float(np.nanmean(rhos))}
 
 
 def half_split(samples: dict, draws: int, rng) -> dict:
@@ -127,6 +171,23 @@ def analyse(subset: int = 16, draws: int = 400, rng_seed: int = 0) -> dict:
                                     plain_runs_per_seed=2, parameters_per_run_pair=len(PARAMS)),
                    },
                    "half_split_fd": half_split(fd, draws, rng)}
+            pw = ps["proxy_wall_s"]
+            base_wall = [r["wall_s"] for r in runs.values()
+                         if r["ratio"] == ratio and r["key"].endswith("/base")]
+            cost = (float(np.median(pw)) / float(np.median(base_wall))
+                    if pw and base_wall else None)
+            for kind in PROXY_KINDS:
+                px = ps["proxy"][kind][p]
+                name = "proxy" if kind == "event" else "smooth"
+                row["estimators"][name] = dict(
+                    score({s: v for s, v in px.items() if v is not None}, m, excl, subset,
+                          draws, rng),
+                    differentiated_runs_per_seed=1,
+                    plain_runs_per_seed=(1 if kind == "event" else 0),
+                    differentiated_run_cost_in_plain_runs=cost)
+                row["estimators"]["hybrid_" + name] = dict(
+                    score_hybrid(fd, px, m, excl, subset, subset // 2, draws, rng),
+                    plain_runs_per_seed_with_fd=2, differentiated_runs_per_seed=1)
             table.append(row)
             r = row["reference"]
             print(f"{ratio} d<eps*>/d{p}: reference {m:+.4g} [{lo:+.4g}, {hi:+.4g}] "

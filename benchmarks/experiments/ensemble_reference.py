@@ -31,6 +31,9 @@ RATIOS = (0.0593, 0.0667, 0.0762)
 PARAMS = ("kmp", "k_cytoplasm")
 REL_STEP = 0.05
 SPSA_DIRECTIONS = 1
+#: the proxies differentiated per seed: the event-time proxy over its last 2 chunks ("event")
+#: and the smoothed first failure through the whole run ("smooth")
+PROXY_KINDS = ("event", "smooth")
 
 
 def out_dir() -> Path:
@@ -83,6 +86,9 @@ def jobs(n_seeds: int, ratios=RATIOS, params=PARAMS, rel_step=REL_STEP,
     def base(ratio, seed):
         return [(f"{ratio}/{seed}/base", ratio, seed, {})]
 
+    def proxy(ratio, seed):  # the differentiable proxies' derivatives (proxy, hybrid)
+        return [(f"{ratio}/{seed}/proxy/{kind}", ratio, seed, None) for kind in PROXY_KINDS]
+
     def tiers(rs):
         return ([j for seed in range(n_seeds) for r in rs for j in fd(r, seed, params[0])]
                 + [j for seed in range(min(n_spsa_seeds, n_seeds)) for r in rs
@@ -90,7 +96,10 @@ def jobs(n_seeds: int, ratios=RATIOS, params=PARAMS, rel_step=REL_STEP,
                 + [j for seed in range(n_seeds) for r in rs for j in base(r, seed)])
 
     first, rest = tuple(ratios[:2]), tuple(ratios[2:])
-    return (tiers(first) + tiers(rest)
+    return (tiers(first)
+            + [j for seed in range(min(n_spsa_seeds, n_seeds)) for r in first
+               for j in proxy(r, seed)]
+            + tiers(rest)
             + [j for seed in range(n_seeds) for r in ratios for p in params[1:]
                for j in fd(r, seed, p)])
 
@@ -121,6 +130,23 @@ def main(argv=None):
         if seed not in cells:
             cells[seed] = jc.load_cell(seed)
         cell = cells[seed]
+        if rel is None:  # a proxy job
+            kind = key.rsplit("/", 1)[1]
+            t0 = time.perf_counter()
+            g = jc.eps_proxy_grad(jc.proxy_setup(cell, ratio), PARAMS,
+                                  window=2 if kind == "event" else None)
+            eps_g, d = ((g.eps_proxy, g.d_eps_proxy) if kind == "event"
+                        else (g.eps_smooth, g.d_eps_smooth))
+            row = {"key": key, "ratio": ratio, "seed": seed, "kind": kind,
+                   "eps_proxy": eps_g, "eps_exact_same_run": g.eps_exact,
+                   "d": {k: (v if v == v else None) for k, v in d.items()},
+                   "wall_s": time.perf_counter() - t0}
+            with open(path, "a") as fh:
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            print(f"[{k + 1}/{len(todo)}] {key} d={row['d']} ({row['wall_s']:.1f} s)", flush=True)
+            continue
         config, _, params, state = jc.prepare(cell, ratio, None, None)
         names = tuple(rel)
         values = dict(zip(names, jc.point_values(params, state, config.n_membrane, names)))

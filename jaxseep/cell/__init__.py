@@ -26,8 +26,8 @@ from jaxseep.cell._compress import (PROTOCOL_DEFAULTS, STATE_PARAMS, Compression
                                     compress, compress_ensemble, compress_scan,
                                     compression_start, default_observers, eps_star_summary,
                                     point_values, prepare)
-from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, CellConfig, cell_params, cell_scene,
-                                  float_dtype)
+from jaxseep.cell._config import (DEFAULT_SEEDS, PAPER_TABLE, RECIPES, CellConfig, Recipe,
+                                  cell_params, cell_scene, float_dtype, recipe)
 from jaxseep.cell._ensemble import (ESTIMATORS, EnsembleGradient, ensemble_gradient, hybrid_ci95,
                                     mean_ci95)
 from jaxseep.cell._detect import (SeepageTest, gap_signed_distances, inside_polygon, nearest_gap,
@@ -45,12 +45,14 @@ from jaxseep.cell._proxies import (Capacities, GradResult, MeanGradResult,
                                    eps_proxy_grad_mean, leak_proxy, margin_ratio,
                                    probe_max_seepage, proxy_setup, run_ensemble, run_proxies,
                                    seepage_indicator, theta_values)
+from jaxseep.cell._table_fit import FIT_PARAMS, EnsembleFit, fit_table
 from jaxseep.cell._store import (cache_dir, cache_name, data_dir, load_cell, load_cell_file,
                                  load_checkpoint, save_cell, save_checkpoint)
 
 __all__ = [
     # the recipe
     "CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene", "float_dtype",
+    "Recipe", "RECIPES", "recipe",
     # initialisation, measurement, files
     "Cell", "initialise_cell", "measure", "contact_load",
     "load_cell", "cache_dir", "data_dir", "cache_name", "save_cell", "load_cell_file",
@@ -69,6 +71,7 @@ __all__ = [
     "eps_star_summary", "point_values",
     # the seed-mean eps* and its derivative with intervals
     "ensemble_gradient", "EnsembleGradient", "ESTIMATORS", "mean_ci95", "hybrid_ci95",
+    "fit_table", "EnsembleFit", "FIT_PARAMS",
     # proxies of eps* and gradients
     "ProxyConfig", "ProxySetup", "ProxyResult", "Capacities", "SeepageProxies", "GradResult", "MeanGradResult",
     "STATE_PARAMS", "proxy_setup", "run_proxies", "eps_proxy", "eps_proxy_grad",

@@ -19,7 +19,7 @@ from jaxseep.contact import get_law
 from jaxseep.dem import NeighborSpec, Params, make_scene
 
 __all__ = ["CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene",
-           "float_dtype"]
+           "float_dtype", "Recipe", "RECIPES", "recipe"]
 
 PAPER_TABLE = {0.0445: 0.22, 0.0593: 0.46, 0.0667: 0.49, 0.0711: 0.54, 0.0741: 0.57,
                0.0762: 0.63}
@@ -34,6 +34,9 @@ _SPHERE = dict(n_membrane=642, ring_radius=3.0, n_cytoplasm=192, bond_rest=0.29,
 #: What the reduced 3D cell (CellConfig.small(dim=3)) changes of it.
 _SPHERE_SMALL = dict(n_membrane=162, ring_radius=1.5, n_cytoplasm=24, growth_time=40.0,
                      relax_time=10.0, settle_time=10.0)
+
+#: The values of the "paper-fit" recipe (:data:`RECIPES`), from benchmarks/results/fit_table.json.
+_PAPER_FIT = {"k_cytoplasm": 0.245, "bond_rest": 0.05}
 
 FORMAT = 1  #: version of the cell recipe and files (part of every digest)
 _FAR = 1.0e4  # µm: position of a boundary that is switched off
@@ -145,6 +148,44 @@ class CellConfig:
             del fields["dim"]
         text = json.dumps({"format": FORMAT, **fields}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclasses.dataclass(frozen=True)
+class Recipe:
+    """A named cell (docs/cell.md, "Recipes"): the packings' recipe ``config`` (its cells, shipped
+    or regenerated bit for bit) and ``theta``, the compression-time values that replace the
+    recipe's parameters (:func:`jaxseep.cell.compress`'s ``theta``: set on the same packing
+    before the relaxation at the compression's kmp), as sorted ``(name, value)`` pairs;
+    ``source``: where the values come from."""
+
+    name: str
+    config: CellConfig
+    theta: tuple = ()
+    source: str = ""
+
+    @property
+    def theta_dict(self) -> dict:
+        return dict(self.theta)
+
+
+#: The named recipes of the 2D cell. ``"default"``: :class:`CellConfig` as it is.
+#: ``"paper-fit"``: ``k_cytoplasm`` [nN/µm^2] and ``bond_rest`` [µm] fitted to the paper's
+#: table by :func:`jaxseep.cell.fit_table` (``benchmarks/results/fit_table.json``).
+RECIPES = {
+    "default": Recipe("default", CellConfig(), (), "CellConfig() (docs/cell.md)"),
+    "paper-fit": Recipe("paper-fit", CellConfig(),
+                        (("bond_rest", _PAPER_FIT["bond_rest"]),
+                         ("k_cytoplasm", _PAPER_FIT["k_cytoplasm"])),
+                        "fit_table(('k_cytoplasm', 'bond_rest')) on the default packings: "
+                        "benchmarks/results/fit_table.json"),
+}
+
+
+def recipe(name: str) -> Recipe:
+    """The named recipe (:data:`RECIPES`); ``ValueError`` naming ``name`` for another."""
+    if name not in RECIPES:
+        raise ValueError(f"recipe: one of {sorted(RECIPES)}, got {name!r}")
+    return RECIPES[name]
 
 
 def cell_params(config: CellConfig, kmp_ratio: Optional[float] = None, **changes) -> Params:

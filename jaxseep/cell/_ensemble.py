@@ -157,7 +157,8 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
                       rel_step: float = 0.05, n_directions: int = 2, rng_seed: int = 0,
                       check_plateau: bool = False, n_fd: Optional[int] = None,
                       proxy_kind: str = "event", proxy_window: Optional[int] = 2,
-                      progress=None, base=None, **compress_kw) -> EnsembleGradient:
+                      theta: Optional[Dict[str, float]] = None, progress=None, base=None,
+                      **compress_kw) -> EnsembleGradient:
     """The derivative of the seed-mean ``ε*`` of ``cells`` (one packing per seed, same recipe)
     at ``kmp/kmm = kmp_ratio`` with respect to ``wrt`` (:class:`jaxseep.dem.Params` fields such
     as ``kmp``, ``kmm``, ``k_cytoplasm``, ``drag``, and ``rm``, ``rp``, ``bond_rest``), with a 95%
@@ -167,7 +168,11 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
     cell at the point, if already run (saves one run per seed). ``n_fd``: for ``hybrid``, the
     seeds (the first ``n_fd`` cells) that also get finite differences (default half, at least
     3); ``proxy_kind`` (``"event"`` or ``"smooth"``) and ``proxy_window``: the proxy of
-    ``proxy`` and ``hybrid``. ``progress(label, done, total)`` is called after each run.
+    ``proxy`` and ``hybrid``. ``theta``: the point's values that differ from the cells'
+    recipe (a named recipe's, :func:`jaxseep.cell.recipe`; default none), as
+    :func:`jaxseep.cell.compress`'s ``theta`` (the finite-difference and SPSA estimators; the
+    proxies are taken at the recipe's point and refuse ``theta``). ``progress(label, done,
+    total)`` is called after each run.
     Raises ``ValueError`` naming the argument before any run."""
     cells = list(cells)
     wrt = tuple(wrt)
@@ -191,7 +196,13 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
             raise ValueError(f"n_fd: must be an integer from 3 to the number of cells "
                              f"({len(cells)}), got {n_fd!r}")
     law, dt = compress_kw.get("law"), compress_kw.get("dt")
-    values = _point(cells[0], kmp_ratio, wrt, law, dt)  # ValueError for unknown names
+    theta = dict(theta or {})
+    if theta and estimator in ("proxy", "hybrid"):
+        raise ValueError(f"theta: the {estimator} estimator differentiates at the recipe's own "
+                         f"point; give no theta")
+    values = _point(cells[0], kmp_ratio, tuple(dict.fromkeys(wrt + tuple(theta))), law, dt)
+    values.update({k: float(v) for k, v in theta.items()})
+    values = {k: values[k] for k in wrt}
     for name, v in values.items():
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"wrt: {name} = {v!r} must be positive to take a relative step")
@@ -204,8 +215,9 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
              + len(cells) * 2 * n_directions * (estimator == "spsa")
              + len(cells) * (estimator in ("proxy", "hybrid")))
 
-    def eps(cell, theta):
-        r = compress(cell, kmp_ratio, theta=theta, **compress_kw)
+    def eps(cell, shifted):
+        r = compress(cell, kmp_ratio, theta={**theta, **(shifted or {})} or None,
+                     **compress_kw)
         runs["n"] += 1
         if progress is not None:
             progress("ensemble gradient", runs["n"], total)

@@ -7,7 +7,11 @@ Two modes, exactly one of them per call:
 - ``--target-eps E`` (DEM, docs/theory.md §2): the value of ``--param`` (kmp or kmm, in nN/µm^2) for which
   the default cell (``--seed``, ``--small``) first seeps at ε = E, by gradient steps on the
   event-time proxy (:func:`jaxseep.calibrate.calibrate_eps_star`), verified with the exact
-  detector.
+  detector;
+- ``--fit-table`` (DEM, docs/cell.md "Calibration to the paper's table"): two or more unstated
+  parameters (``--params``) fitted to the paper's ``(kmp/kmm, ε*)`` table with the seed-mean
+  exact ``ε*`` as objective (:func:`jaxseep.cell.fit_table`: a grid, a quadratic surrogate
+  minimised by optax, verified on ``--verify-seeds`` seeds).
 """
 
 from __future__ import annotations
@@ -22,8 +26,13 @@ def _calibrate(args) -> int:
 
 
 def _calibrate_any(args) -> int:
+    if args.fit_table:
+        return _fit_table(args)
     if (args.target_force is None) == (args.target_eps is None):
-        raise ValueError("give exactly one of --target-force (analytic) and --target-eps (DEM)")
+        raise ValueError("give exactly one of --target-force (analytic), --target-eps (DEM) "
+                         "and --fit-table (DEM)")
+    if args.tol is None:
+        args.tol = 0.01
     if args.target_eps is not None:
         return _calibrate_eps(args)
     missing = [n for n in ("kmp", "kmm", "rm", "rp") if getattr(args, n) is None]
@@ -96,6 +105,58 @@ def _calibrate_eps(args) -> int:
     return 0
 
 
+def _fit_table(args) -> int:
+    from jaxseep.cli._common import Progress, check_output_file
+
+    names = tuple(n.strip() for n in args.params.split(",") if n.strip())
+    allowed = ("k_cytoplasm", "bond_rest", "k_membrane", "drag")  # jaxseep.cell.FIT_PARAMS
+    if len(names) < 2 or len(set(names)) != len(names) or not set(names) <= set(allowed):
+        raise ValueError(f"--params: two or more distinct names of {', '.join(allowed)}, "
+                         f"got {args.params!r}")
+    try:
+        factors = [float(f) for f in args.factors.split(",")]
+    except ValueError:
+        raise ValueError(f"--factors: comma-separated numbers, got {args.factors!r}") from None
+    if len(factors) < 3 or not all(0 < f < 1e3 for f in factors):  # NaN fails too
+        raise ValueError(f"--factors: three or more positive factors, got {args.factors!r}")
+    for opt, n in (("--map-seeds", args.map_seeds), ("--verify-seeds", args.verify_seeds)):
+        if not 1 <= n <= 64:
+            raise ValueError(f"{opt}: from 1 to 64 seeds, got {n}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: a positive integer, got {args.workers}")
+    tol = 0.03 if args.tol is None else args.tol
+    if args.small:
+        raise ValueError("--fit-table fits the default cell (the paper's), not --small")
+    if args.table:
+        check_output_file(args.table, "--table")
+    from jaxseep.cell import CellConfig, fit_table
+
+    config = CellConfig()
+    check_cell_dt(args.dt, config, plate_speed=args.plate_speed)
+    init_message(sorted(set(range(args.map_seeds)) | set(range(args.verify_seeds))), config)
+    bar = Progress(enabled=not args.quiet)
+    try:
+        r = fit_table(names, factors=factors, map_seeds=tuple(range(args.map_seeds)),
+                      verify_seeds=tuple(range(args.verify_seeds)), config=config, tol=tol,
+                      plate_speed=args.plate_speed, dt=args.dt, workers=args.workers,
+                      table=args.table, progress=lambda d, t: bar("fit-table runs ", d, t))
+    finally:
+        bar.close()
+    out = r.as_dict()
+    if args.json:
+        print_json(report("calibrate", args, out, units="cell", converged=r.within_tol))
+        return 0
+    fitted = ", ".join(f"{n} = {v:.4g}" for n, v in r.fitted.items())
+    print(f"fitted {fitted} (surrogate rms {r.surrogate_rms:.4f}); exact ε* over "
+          f"{len(r.verify_seeds)} seeds: rms {r.verify_rms:.4f}, largest deviation "
+          f"{r.verify_max_dev:.4f} ({'within' if r.within_tol else 'NOT within'} ±{tol:g}), "
+          f"means {'rise' if r.increasing else 'do not rise'} with kmp/kmm; "
+          f"{r.plain_runs} compressions")
+    for ratio, target, m in zip(r.ratios, r.targets, r.verify_means):
+        print(f"  kmp/kmm = {ratio:.4g}: ε* mean {m:.4f}, paper {target:.2f}")
+    return 0
+
+
 def register(subparsers) -> None:
     from jaxseep.cli._analytic import add_params_arguments
 
@@ -113,6 +174,8 @@ def register(subparsers) -> None:
                         help="the max seepage force to reach, in the units of the inputs")
     target.add_argument("--target-eps", type=positive_float("target-eps"), default=None,
                         help="DEM: the ε at which the default cell should first seep")
+    target.add_argument("--fit-table", action="store_true",
+                        help="DEM: fit --params to the paper's (kmp/kmm, ε*) table (seed means)")
     p.add_argument("--param", default="kmp", choices=("kmp", "kmm", "rm", "rp"),
                    help="the parameter to calibrate (default kmp; --target-eps: kmp or kmm)")
     add_params_arguments(p, required=False, json_flag=False)
@@ -126,8 +189,25 @@ def register(subparsers) -> None:
     dem.add_argument("--dt", type=positive_float("dt"), default=None, help="time step [s]")
     dem.add_argument("--window", type=int, default=2,
                      help="chunks (of 250 steps) differentiated before the event (default 2)")
-    dem.add_argument("--tol", type=positive_float("tol"), default=0.01,
-                     help="stop when the proxy is within this of the target (default 0.01)")
+    dem.add_argument("--tol", type=positive_float("tol"), default=None,
+                     help="--target-eps: stop when the proxy is within this of the target "
+                     "(default 0.01); --fit-table: the largest deviation of a seed mean from "
+                     "the table that counts as reached (default 0.03)")
     dem.add_argument("--max-steps", type=int, default=10, help="optimizer steps (default 10)")
+    fit = p.add_argument_group("DEM (--fit-table)")
+    fit.add_argument("--params", default="k_cytoplasm,bond_rest", metavar="NAME,NAME[,...]",
+                     help="the parameters to fit (two or more of k_cytoplasm, bond_rest, "
+                     "k_membrane, drag; default k_cytoplasm,bond_rest)")
+    fit.add_argument("--factors", default="0.5,1,2", metavar="F,F,F[,...]",
+                     help="the grid: each parameter times these factors (default 0.5,1,2)")
+    fit.add_argument("--map-seeds", type=int, default=2, metavar="N",
+                     help="seeds 0..N-1 run at every grid point (default 2)")
+    fit.add_argument("--verify-seeds", type=int, default=8, metavar="N",
+                     help="seeds 0..N-1 run at the fitted values (default 8)")
+    fit.add_argument("--workers", type=int, default=None,
+                     help="worker processes (default: the cores)")
+    fit.add_argument("--table", default=None, metavar="FILE",
+                     help="a partial table (JSON lines) of the runs: a rerun resumes from it")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_calibrate)

@@ -58,6 +58,20 @@ def _parameter_names() -> set:
     return set(Params.__dataclass_fields__) | set(STATE_PARAMS)
 
 
+def _recipe_theta(args) -> dict:
+    """The compression-time values of ``--recipe NAME`` (docs/cell.md, "Recipes"), checked
+    before any work: the named recipes are of the default 2D cell."""
+    name = getattr(args, "recipe", "default")
+    if name == "default":
+        return {}
+    if getattr(args, "small", False) or getattr(args, "dim", 2) != 2:
+        raise ValueError(f"--recipe {name}: a recipe of the default 2D cell; not with --small "
+                         f"or --dim 3")
+    from jaxseep.cell import recipe
+
+    return recipe(name).theta_dict
+
+
 def _theta(args) -> dict:
     """``--set NAME=VALUE`` options as a dict, checked before any work."""
     names = _parameter_names()
@@ -121,8 +135,12 @@ def _compress(args) -> int:
     if every < 25 or every % 25:
         raise ValueError(f"--frame-every: a positive multiple of 25 steps, got {every}")
     chunking = {"chunk_intervals": every // 25} if args.xyz and every != 2000 else {}
-    theta = _theta(args)
+    theta = _recipe_theta(args)
+    theta.update(_theta(args))  # --set wins over the recipe's values
     wrt = _ensemble_wrt(args)
+    if wrt and theta and args.estimator in ("proxy", "hybrid"):
+        raise ValueError(f"--estimator {args.estimator}: differentiates at the default recipe's "
+                         f"own point; not with --recipe or --set")
     if args.dim == 3 and (wrt or getattr(args, "grad", False)):
         raise ValueError("--dim 3: --grad and --ensemble-grad are for the 2D cell")
     check_output_folder(args.out, "--out")
@@ -162,9 +180,8 @@ def _compress(args) -> int:
         if wrt:
             from jaxseep.cell import ensemble_gradient
 
-            if theta:
-                raise ValueError("--ensemble-grad: not with --set (the point is the recipe's)")
             eg = ensemble_gradient(cells, args.kmp_ratio, wrt, estimator=args.estimator,
+                                   theta=theta or None,
                                    rel_step=args.grad_step, check_plateau=args.plateau,
                                    n_fd=args.fd_seeds,
                                    base=results, progress=bar, law=args.law,
@@ -440,6 +457,11 @@ def register(subparsers) -> None:
     p.add_argument("--grad-window", type=int, default=2,
                    help="with --grad: differentiate the last N chunks (of 250 steps) before "
                    "the event (chunked truncation; 0: the whole run) (default 2)")
+    p.add_argument("--recipe", default="default", choices=("default", "paper-fit"),
+                   help="a named recipe of the 2D cell: default (CellConfig()) or paper-fit "
+                   "(k_cytoplasm and bond_rest fitted to the paper's table, on the same "
+                   "packings; docs/cell.md, 'Recipes'); its values are echoed in the JSON as "
+                   "theta, --set overrides them")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="another value of a traced parameter for the same packings (repeat "
                    "for several): an engine parameter (k_cytoplasm, k_membrane, drag, kmm, ... "

@@ -101,7 +101,8 @@ _DIMS = {
     "load_rate": "force/time", "direction": "1", "dpi": "1/inch", "step": "percent", "step_percent": "percent",
     **dict.fromkeys(("cos_beta", "relative_error", "kmp_ratio", "rtol", "tol", "grad_step",
                      "target_eps", "eps_max", "elasticity", "step_gain", "max_gain", "loss",
-                     "history"), "1"),
+                     "history", "ratios", "targets", "map_means", "map_rms", "verify_means",
+                     "verify_eps", "verify_rms", "verify_max_dev", "surrogate_rms", "rms"), "1"),
 }
 
 #: Dimensions as unit strings. Analytic subcommands compute in the units of their inputs

@@ -127,3 +127,31 @@ def test_set_changes_a_parameter_for_the_same_packing_and_is_echoed(capsys, cell
     ref = jc.compress(cells[0], RATIO, theta={"k_cytoplasm": 0.3}, **KW)
     assert code == 0 and out["theta"] == {"k_cytoplasm": 0.3}
     assert out["eps_star"] == ref.eps_star
+
+
+def test_ensemble_gradient_at_a_recipes_point_shifts_from_its_values(cells, fd):
+    kc = 1.2 * cells[0].config.k_cytoplasm
+    g = jc.ensemble_gradient(cells[:1] * 2, RATIO, ("kmp",), rel_step=0.1,
+                             theta={"k_cytoplasm": kc}, **KW)
+    kmp, h = g.values["kmp"], g.steps["kmp"]
+    hi = jc.compress(cells[0], RATIO, theta={"k_cytoplasm": kc, "kmp": kmp + h}, **KW).eps_star
+    lo = jc.compress(cells[0], RATIO, theta={"k_cytoplasm": kc, "kmp": kmp - h}, **KW).eps_star
+    assert g.per_seed["kmp"][0] == pytest.approx((hi - lo) / (2 * h), rel=1e-12)
+    assert g.eps_star[0] == jc.compress(cells[0], RATIO, theta={"k_cytoplasm": kc},
+                                        **KW).eps_star
+    with pytest.raises(ValueError, match="theta"):
+        jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="proxy",
+                             theta={"k_cytoplasm": kc}, **KW)
+
+
+def test_the_cli_names_the_library_recipes_and_refuses_them_off_the_default_cell(capsys):
+    from jaxseep.cli import build_parser
+
+    act = next(a for a in build_parser()._subparsers._group_actions[0].choices["cell"]._actions
+               if "--recipe" in a.option_strings)
+    assert tuple(act.choices) == tuple(jc.RECIPES)
+    code = main(["cell", "--small", "--recipe", "paper-fit", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--recipe" in err[0]
+    with pytest.raises(ValueError, match="recipe"):
+        jc.recipe("nope")

@@ -1,0 +1,253 @@
+"""Calibration of the cell to a table of ``(kmp/kmm, ε*)`` with an ensemble-mean objective, over
+two or more unstated parameters (docs/cell.md, "Calibration to the paper's table").
+
+The objective is the root mean square, over the table's ratios, of the seed-mean exact ``ε*``
+against the targets. A packing's ``ε*`` is piecewise constant in the parameters (the critical
+site switches), so the objective is fitted through a *surrogate*: a full quadratic in the log
+parameters per ratio, least-squares fitted to the seed means on a grid over a box (shared
+seeds: the same packings at every grid point), minimised by optax (Adam, projected on the box)
+from the grid's best point; then verified by the exact ``ε*`` of every verification seed at the
+minimum. The result holds the map of the rms over the grid (the achievable envelope, when the
+target is out of reach), the optimiser's path and every run's ``ε*``.
+
+Runs are independent members of :func:`jaxseep.distribute.run_members` (every core; a partial
+table makes an interrupted fit resume where it stopped).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from jaxseep.cell._build import Cell
+from jaxseep.cell._compress import compress, point_values, prepare
+from jaxseep.cell._config import PAPER_TABLE, CellConfig
+from jaxseep.cell._store import load_cell
+
+__all__ = ["EnsembleFit", "fit_table", "FIT_PARAMS"]
+
+#: Parameters :func:`fit_table` may vary: compression-time values the paper does not state
+#: (docs/theory.md §2): the cytoplasm's contact stiffness [nN/µm^2], the membrane-wall one, the
+#: drag [nN s/µm] and the ring's rest gap ``bond_rest`` [µm] (the pre-tension of the ring).
+FIT_PARAMS = ("k_cytoplasm", "bond_rest", "k_membrane", "drag")
+
+
+@dataclasses.dataclass(frozen=True)
+class EnsembleFit:
+    """:func:`fit_table`'s result.
+
+    - ``params``; ``base``: each parameter's recipe value; ``grid``: name -> the grid's values.
+    - ``ratios``, ``targets``; ``map_seeds``, ``verify_seeds``; ``eps_max``.
+    - ``map_means``: the seed mean of ``ε*`` per grid point and ratio (shape ``grid sizes +
+      (ratios,)``; a run that held counts as ``eps_max``, one that seeped before the
+      compression as 0); ``map_rms``: the rms of ``map_means - targets`` per grid point.
+    - ``fitted``: name -> value at the surrogate's minimum; ``surrogate_rms`` there;
+      ``path``: the optimiser's iterates (name -> values, ``"rms"`` -> the surrogate's rms).
+    - ``verify_eps``: ``[seed][ratio]`` exact ``ε*`` at ``fitted``; ``verify_means``,
+      ``verify_rms``, ``verify_max_dev`` (largest ``|mean - target|``); ``tol``;
+      ``within_tol``: every seed mean within ``tol`` of its target; ``increasing``: the means
+      rise with the ratio; ``diameter`` [µm]: the verification cells' mean height.
+    - ``plain_runs``: compressions run (grid and verification).
+    """
+
+    params: tuple
+    base: Dict[str, float]
+    grid: Dict[str, list]
+    ratios: List[float]
+    targets: List[float]
+    map_seeds: List[int]
+    verify_seeds: List[int]
+    eps_max: float
+    map_means: list
+    map_rms: list
+    fitted: Dict[str, float]
+    surrogate_rms: float
+    path: Dict[str, list]
+    verify_eps: list
+    verify_means: List[float]
+    verify_rms: float
+    verify_max_dev: float
+    tol: float
+    within_tol: bool
+    increasing: bool
+    diameter: float
+    plain_runs: int
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+@functools.lru_cache(maxsize=64)
+def _cell(seed: int, config: CellConfig) -> Cell:
+    return load_cell(seed, config)
+
+
+def _table_member(member) -> dict:
+    """One exact compression: ``(config, seed, ratio, theta items, protocol items)`` -> its
+    ``ε*``, status and diameter (module level: a worker process runs it)."""
+    config, seed, ratio, theta, protocol = member
+    r = compress(_cell(int(seed), config), float(ratio), theta=dict(theta) or None,
+                 **dict(protocol))
+    return {"eps_star": r.eps_star, "status": r.status, "diameter": float(r.diameter)}
+
+
+def _member_key(member) -> str:
+    import json
+
+    config, seed, ratio, theta, protocol = member
+    return json.dumps({"config": config.digest()[:16], "seed": seed, "kmp_ratio": ratio,
+                       "theta": dict(theta), "protocol": dict(protocol)}, sort_keys=True)
+
+
+def _eps_value(row: dict, eps_max: float) -> float:
+    if row["status"] == "seeped":
+        return float(row["eps_star"])
+    return 0.0 if row["status"] == "seeped_before_compression" else float(eps_max)
+
+
+def _features(z: np.ndarray) -> np.ndarray:
+    """The full quadratic's features of log-parameter offsets ``z`` (rows: points)."""
+    z = np.atleast_2d(z)
+    cols = [np.ones(len(z))] + [z[:, i] for i in range(z.shape[1])]
+    cols += [z[:, i] * z[:, j] for i in range(z.shape[1]) for j in range(i, z.shape[1])]
+    return np.stack(cols, axis=1)
+
+
+def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
+              factors: Sequence[float] = (0.5, 1.0, 2.0), ratios=None, targets=None,
+              map_seeds: Sequence[int] = (0, 1), verify_seeds: Sequence[int] = tuple(range(8)),
+              config: Optional[CellConfig] = None, tol: float = 0.03, plate_speed: float = 0.025,
+              eps_max: float = 0.7, dt: Optional[float] = None, workers=None,
+              table: Optional[str] = None, optimizer_steps: int = 300,
+              learning_rate: float = 0.05, progress=None) -> EnsembleFit:
+    """Fit ``params`` (two or more of :data:`FIT_PARAMS`) of the cell ``config`` (default: the
+    default recipe) to the table (``ratios``, ``targets``; default the paper's,
+    :data:`jaxseep.cell.PAPER_TABLE`) by the module's surrogate method: a grid of
+    ``factors`` (each times the recipe's value, in every parameter) run on ``map_seeds``, the
+    quadratic surrogate minimised by optax within the grid's box, verified on
+    ``verify_seeds``. ``tol``: the target's largest deviation of a seed mean. Protocol:
+    ``plate_speed`` [µm/s], ``eps_max``, ``dt`` [s] as :func:`jaxseep.cell.compress`.
+    ``workers``, ``table``: :func:`jaxseep.distribute.run_members` (``table``: a partial table
+    to resume from). Cost: ``len(factors)^P len(map_seeds) len(ratios)`` plus
+    ``len(verify_seeds) len(ratios)`` plain runs. ``progress(done, total)`` after each run.
+    Raises ``ValueError`` naming the argument before any run."""
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    from jaxseep.distribute import run_members
+
+    params = tuple(params)
+    if len(params) < 2 or len(set(params)) != len(params) or not set(params) <= set(FIT_PARAMS):
+        raise ValueError(f"params: two or more distinct names of {FIT_PARAMS}, got {params!r}")
+    factors = sorted(float(f) for f in factors)
+    if len(factors) < 3 or not all(math.isfinite(f) and f > 0 for f in factors):
+        raise ValueError(f"factors: three or more positive numbers (a quadratic needs three "
+                         f"levels), got {factors!r}")
+    if ratios is None and targets is None:
+        ratios, targets = list(PAPER_TABLE), list(PAPER_TABLE.values())
+    if ratios is None or targets is None or len(ratios) != len(targets) or not ratios:
+        raise ValueError("ratios: give both ratios and targets (one target per ratio), or "
+                         "neither (the paper's table)")
+    ratios, targets = [float(r) for r in ratios], [float(t) for t in targets]
+    if not all(math.isfinite(r) and r > 0 for r in ratios):
+        raise ValueError(f"ratios: positive numbers, got {ratios!r}")
+    if not (0 < eps_max < 1) or not all(0 < t < eps_max for t in targets):
+        raise ValueError(f"targets: each in (0, eps_max={eps_max}), got {targets!r}")
+    for name, seeds in (("map_seeds", map_seeds), ("verify_seeds", verify_seeds)):
+        if not seeds or not all(isinstance(s, (int, np.integer)) and s >= 0 for s in seeds):
+            raise ValueError(f"{name}: a non-empty sequence of non-negative integers, "
+                             f"got {seeds!r}")
+    if not (isinstance(tol, (int, float)) and tol > 0):
+        raise ValueError(f"tol: must be positive, got {tol!r}")
+    if not (isinstance(optimizer_steps, int) and optimizer_steps >= 1):
+        raise ValueError(f"optimizer_steps: a positive integer, got {optimizer_steps!r}")
+    config = CellConfig() if config is None else config
+    probe = _cell(int(map_seeds[0]), config)
+    cfg, _, p0, s0 = prepare(probe, ratios[0], None, dt)
+    base = dict(zip(params, (float(v) for v in point_values(p0, s0, cfg.n_membrane, params))))
+    for name, v in base.items():
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"params: {name} = {v!r} in this recipe; a relative grid needs a "
+                             f"positive value")
+    protocol = tuple(sorted({"plate_speed": float(plate_speed), "eps_max": float(eps_max),
+                             **({} if dt is None else {"dt": float(dt)})}.items()))
+    grid = {n: [base[n] * f for f in factors] for n in params}
+    points = list(itertools.product(*(range(len(factors)) for _ in params)))
+
+    def member(seed, ratio, point):
+        theta = tuple((n, float(grid[n][k])) for n, k in zip(params, point)
+                      if factors[k] != 1.0)
+        return (config, int(seed), float(ratio), theta, protocol)
+
+    map_members = [member(s, r, pt) for pt in points for s in map_seeds for r in ratios]
+    total = len(map_members) + len(verify_seeds) * len(ratios)
+    count = {"n": 0}
+
+    def tick(done, _):
+        if progress is not None:
+            progress(count["n"] + done, total)
+
+    rows = run_members(_table_member, map_members, workers=workers, table=table,
+                       key=_member_key, progress=tick)
+    count["n"] = len(map_members)
+    eps = np.array([_eps_value(r, eps_max) for r in rows], float)
+    shape = tuple(len(factors) for _ in params)
+    means = eps.reshape((len(points), len(map_seeds), len(ratios))).mean(axis=1)
+    tgt = np.asarray(targets, float)
+    rms = np.sqrt(np.mean((means - tgt) ** 2, axis=1))
+
+    logf = np.log(np.asarray(factors))
+    z = np.array([[logf[k] for k in pt] for pt in points])
+    coef, *_ = np.linalg.lstsq(_features(z), means, rcond=None)  # (features, ratios)
+    lo, hi = float(logf[0]), float(logf[-1])
+    coef_j, tgt_j = jnp.asarray(coef), jnp.asarray(tgt)
+
+    def surrogate_rms(zv):
+        zz = zv[None, :]
+        cols = [jnp.ones(1)] + [zz[:, i] for i in range(len(params))]
+        cols += [zz[:, i] * zz[:, j] for i in range(len(params)) for j in range(i, len(params))]
+        pred = jnp.stack(cols, axis=1) @ coef_j
+        return jnp.sqrt(jnp.mean((pred[0] - tgt_j) ** 2))
+
+    opt = optax.adam(learning_rate)
+    zv = jnp.asarray(z[int(np.argmin(rms))])
+    state = opt.init(zv)
+    value_and_grad = jax.jit(jax.value_and_grad(surrogate_rms))
+    path = []
+    for _ in range(optimizer_steps):
+        val, g = value_and_grad(zv)
+        path.append({**{n: float(base[n] * math.exp(float(zv[i]))) for i, n in enumerate(params)},
+                     "rms": float(val)})
+        upd, state = opt.update(g, state, zv)
+        zv = jnp.clip(optax.apply_updates(zv, upd), lo, hi)
+    best = min(path, key=lambda p: p["rms"])
+    fitted = {n: best[n] for n in params}
+    path = path[:: max(1, len(path) // 50)] + [path[-1]]
+
+    theta = tuple((n, float(fitted[n])) for n in params)
+    vrows = run_members(_table_member,
+                        [(config, int(s), float(r), theta, protocol)
+                         for s in verify_seeds for r in ratios],
+                        workers=workers, table=table, key=_member_key, progress=tick)
+    veps = np.array([_eps_value(r, eps_max) for r in vrows], float).reshape(
+        len(verify_seeds), len(ratios))
+    vmeans = veps.mean(axis=0)
+    dev = np.abs(vmeans - tgt)
+    return EnsembleFit(
+        params=params, base=base, grid=grid, ratios=ratios, targets=targets,
+        map_seeds=[int(s) for s in map_seeds], verify_seeds=[int(s) for s in verify_seeds],
+        eps_max=float(eps_max), map_means=means.reshape(shape + (len(ratios),)).tolist(),
+        map_rms=rms.reshape(shape).tolist(), fitted=fitted, surrogate_rms=float(best["rms"]),
+        path={k: [p[k] for p in path] for k in path[0]},
+        verify_eps=veps.tolist(), verify_means=vmeans.tolist(),
+        verify_rms=float(np.sqrt(np.mean((vmeans - tgt) ** 2))),
+        verify_max_dev=float(dev.max()), tol=float(tol), within_tol=bool(np.all(dev <= tol)),
+        increasing=bool(np.all(np.diff(vmeans[np.argsort(ratios)]) > 0)),
+        diameter=float(np.mean([r["diameter"] for r in vrows])),
+        plain_runs=len(map_members) + len(vrows))
