@@ -63,9 +63,10 @@ def plot(data: dict, path) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.experiments.fit_table")
-    ap.add_argument("--map-seeds", type=int, default=4)
+    ap.add_argument("--map-seeds", type=int, default=3)
     ap.add_argument("--verify-seeds", type=int, default=8)
-    ap.add_argument("--factors", default="0.5,1,2")
+    ap.add_argument("--factors", default="k_cytoplasm=0.85,1,1.15;bond_rest=0.5,1,2",
+                    help="NAME=F,F,F;NAME=F,F,F (the grid of each parameter, times its value)")
     ap.add_argument("--workers", type=int, default=None)
     args = ap.parse_args(argv)
 
@@ -79,7 +80,8 @@ def main(argv=None):
 
     work = results_dir() / "fit_table"
     work.mkdir(parents=True, exist_ok=True)
-    factors = [float(f) for f in args.factors.split(",")]
+    factors = {name: [float(f) for f in fs.split(",")]
+               for name, fs in (item.split("=") for item in args.factors.split(";"))}
     t0 = time.perf_counter()
     last = {"t": 0.0}
 

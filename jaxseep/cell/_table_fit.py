@@ -119,7 +119,7 @@ def _features(z: np.ndarray) -> np.ndarray:
 
 
 def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
-              factors: Sequence[float] = (0.5, 1.0, 2.0), ratios=None, targets=None,
+              factors=(0.5, 1.0, 2.0), ratios=None, targets=None,
               map_seeds: Sequence[int] = (0, 1), verify_seeds: Sequence[int] = tuple(range(8)),
               config: Optional[CellConfig] = None, tol: float = 0.03, plate_speed: float = 0.025,
               eps_max: float = 0.7, dt: Optional[float] = None, workers=None,
@@ -128,12 +128,13 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
     """Fit ``params`` (two or more of :data:`FIT_PARAMS`) of the cell ``config`` (default: the
     default recipe) to the table (``ratios``, ``targets``; default the paper's,
     :data:`jaxseep.cell.PAPER_TABLE`) by the module's surrogate method: a grid of
-    ``factors`` (each times the recipe's value, in every parameter) run on ``map_seeds``, the
+    ``factors`` (each times the recipe's value: one sequence for every parameter, or a dict
+    name -> its own sequence) run on ``map_seeds``, the
     quadratic surrogate minimised by optax within the grid's box, verified on
     ``verify_seeds``. ``tol``: the target's largest deviation of a seed mean. Protocol:
     ``plate_speed`` [µm/s], ``eps_max``, ``dt`` [s] as :func:`jaxseep.cell.compress`.
     ``workers``, ``table``: :func:`jaxseep.distribute.run_members` (``table``: a partial table
-    to resume from). Cost: ``len(factors)^P len(map_seeds) len(ratios)`` plus
+    to resume from). Cost: ``prod(len(factors)) len(map_seeds) len(ratios)`` plus
     ``len(verify_seeds) len(ratios)`` plain runs. ``progress(done, total)`` after each run.
     Raises ``ValueError`` naming the argument before any run."""
     import jax
@@ -145,10 +146,16 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
     params = tuple(params)
     if len(params) < 2 or len(set(params)) != len(params) or not set(params) <= set(FIT_PARAMS):
         raise ValueError(f"params: two or more distinct names of {FIT_PARAMS}, got {params!r}")
-    factors = sorted(float(f) for f in factors)
-    if len(factors) < 3 or not all(math.isfinite(f) and f > 0 for f in factors):
-        raise ValueError(f"factors: three or more positive numbers (a quadratic needs three "
-                         f"levels), got {factors!r}")
+    if not isinstance(factors, dict):
+        factors = {n: factors for n in params}
+    if set(factors) != set(params):
+        raise ValueError(f"factors: one sequence for every parameter, or a dict with exactly "
+                         f"the names {params!r}, got {sorted(factors)!r}")
+    factors = {n: sorted(float(f) for f in factors[n]) for n in params}
+    for n, fs in factors.items():
+        if len(fs) < 3 or not all(math.isfinite(f) and f > 0 for f in fs):
+            raise ValueError(f"factors: three or more positive numbers for {n} (a quadratic "
+                             f"needs three levels), got {fs!r}")
     if ratios is None and targets is None:
         ratios, targets = list(PAPER_TABLE), list(PAPER_TABLE.values())
     if ratios is None or targets is None or len(ratios) != len(targets) or not ratios:
@@ -177,12 +184,12 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
                              f"positive value")
     protocol = tuple(sorted({"plate_speed": float(plate_speed), "eps_max": float(eps_max),
                              **({} if dt is None else {"dt": float(dt)})}.items()))
-    grid = {n: [base[n] * f for f in factors] for n in params}
-    points = list(itertools.product(*(range(len(factors)) for _ in params)))
+    grid = {n: [base[n] * f for f in factors[n]] for n in params}
+    points = list(itertools.product(*(range(len(factors[n])) for n in params)))
 
     def member(seed, ratio, point):
         theta = tuple((n, float(grid[n][k])) for n, k in zip(params, point)
-                      if factors[k] != 1.0)
+                      if factors[n][k] != 1.0)
         return (config, int(seed), float(ratio), theta, protocol)
 
     map_members = [member(s, r, pt) for pt in points for s in map_seeds for r in ratios]
@@ -197,15 +204,16 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
                        key=_member_key, progress=tick)
     count["n"] = len(map_members)
     eps = np.array([_eps_value(r, eps_max) for r in rows], float)
-    shape = tuple(len(factors) for _ in params)
+    shape = tuple(len(factors[n]) for n in params)
     means = eps.reshape((len(points), len(map_seeds), len(ratios))).mean(axis=1)
     tgt = np.asarray(targets, float)
     rms = np.sqrt(np.mean((means - tgt) ** 2, axis=1))
 
-    logf = np.log(np.asarray(factors))
-    z = np.array([[logf[k] for k in pt] for pt in points])
+    logf = {n: np.log(np.asarray(factors[n])) for n in params}
+    z = np.array([[logf[n][k] for n, k in zip(params, pt)] for pt in points])
     coef, *_ = np.linalg.lstsq(_features(z), means, rcond=None)  # (features, ratios)
-    lo, hi = float(logf[0]), float(logf[-1])
+    lo = jnp.asarray([logf[n][0] for n in params])
+    hi = jnp.asarray([logf[n][-1] for n in params])
     coef_j, tgt_j = jnp.asarray(coef), jnp.asarray(tgt)
 
     def surrogate_rms(zv):

@@ -105,6 +105,32 @@ def _calibrate_eps(args) -> int:
     return 0
 
 
+def _factors(text: str, names: tuple):
+    """``--factors``: ``F,F,F`` for every parameter, or ``NAME=F,F,F;NAME=F,F,F`` (each its
+    own), checked before any work."""
+    def numbers(part):
+        try:
+            fs = [float(f) for f in part.split(",")]
+        except ValueError:
+            raise ValueError(f"--factors: comma-separated numbers, got {text!r}") from None
+        if len(fs) < 3 or not all(0 < f < 1e3 for f in fs):  # NaN fails too
+            raise ValueError(f"--factors: three or more positive factors per parameter, "
+                             f"got {text!r}")
+        return fs
+
+    if "=" not in text:
+        return numbers(text)
+    out = {}
+    for item in text.split(";"):
+        name, _, part = item.partition("=")
+        if name.strip() not in names:
+            raise ValueError(f"--factors: {name.strip()!r} is not one of --params {names}")
+        out[name.strip()] = numbers(part)
+    if set(out) != set(names):
+        raise ValueError(f"--factors: give factors for every one of --params {names}")
+    return out
+
+
 def _fit_table(args) -> int:
     from jaxseep.cli._common import Progress, check_output_file
 
@@ -113,12 +139,7 @@ def _fit_table(args) -> int:
     if len(names) < 2 or len(set(names)) != len(names) or not set(names) <= set(allowed):
         raise ValueError(f"--params: two or more distinct names of {', '.join(allowed)}, "
                          f"got {args.params!r}")
-    try:
-        factors = [float(f) for f in args.factors.split(",")]
-    except ValueError:
-        raise ValueError(f"--factors: comma-separated numbers, got {args.factors!r}") from None
-    if len(factors) < 3 or not all(0 < f < 1e3 for f in factors):  # NaN fails too
-        raise ValueError(f"--factors: three or more positive factors, got {args.factors!r}")
+    factors = _factors(args.factors, names)
     for opt, n in (("--map-seeds", args.map_seeds), ("--verify-seeds", args.verify_seeds)):
         if not 1 <= n <= 64:
             raise ValueError(f"{opt}: from 1 to 64 seeds, got {n}")
@@ -198,8 +219,10 @@ def register(subparsers) -> None:
     fit.add_argument("--params", default="k_cytoplasm,bond_rest", metavar="NAME,NAME[,...]",
                      help="the parameters to fit (two or more of k_cytoplasm, bond_rest, "
                      "k_membrane, drag; default k_cytoplasm,bond_rest)")
-    fit.add_argument("--factors", default="0.5,1,2", metavar="F,F,F[,...]",
-                     help="the grid: each parameter times these factors (default 0.5,1,2)")
+    fit.add_argument("--factors", default="k_cytoplasm=0.85,1,1.15;bond_rest=0.5,1,2",
+                     metavar="F,F,F | NAME=F,F,F;NAME=F,F,F",
+                     help="the grid: each parameter times these factors, one list for all or "
+                     "one per parameter (default k_cytoplasm=0.85,1,1.15;bond_rest=0.5,1,2)")
     fit.add_argument("--map-seeds", type=int, default=2, metavar="N",
                      help="seeds 0..N-1 run at every grid point (default 2)")
     fit.add_argument("--verify-seeds", type=int, default=8, metavar="N",

@@ -75,6 +75,7 @@ def test_a_rerun_with_the_same_table_runs_nothing(fitted, monkeypatch):
 @pytest.mark.parametrize("kw,name", [(dict(params=("k_cytoplasm",)), "params"),
                                      (dict(params=("k_cytoplasm", "kmp")), "params"),
                                      (dict(factors=(0.5, 2.0)), "factors"),
+                                     (dict(factors={"k_cytoplasm": (1, 2, 3)}), "factors"),
                                      (dict(targets=(0.2,)), "ratios"),
                                      (dict(map_seeds=()), "map_seeds")])
 def test_bad_arguments_are_refused_before_any_run(kw, name, monkeypatch):
@@ -89,6 +90,9 @@ def test_bad_arguments_are_refused_before_any_run(kw, name, monkeypatch):
 
 @pytest.mark.parametrize("argv,name", [(["--params", "k_cytoplasm"], "--params"),
                                        (["--factors", "1,2"], "--factors"),
+                                       (["--factors", "k_cytoplasm=1,2,3"], "--factors"),
+                                       (["--factors", "kmp=1,2,3;bond_rest=1,2,3"],
+                                        "--factors"),
                                        (["--map-seeds", "0"], "--map-seeds"),
                                        (["--small"], "--small")])
 def test_the_cli_refuses_bad_fit_options_in_one_line(argv, name, capsys):
