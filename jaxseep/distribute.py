@@ -190,7 +190,21 @@ def _worker_init(core: Optional[int], xla_flags: str, jax_config: dict):
             jax.config.update(name, value)
 
 
+def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
+    """End this worker at once when its parent is gone (killed, or crashed): a worker must not
+    go on through the members still queued for a parent that cannot take the results."""
+    import threading
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(every_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="jaxseep-parent-watch", daemon=True).start()
+
+
 def _worker_main(core, xla_flags, jax_config, tasks, results):
+    _exit_with_parent(os.getppid())
     _worker_init(core, xla_flags, jax_config)
     results.put(("ready", os.getpid(), None, 0.0))
     while True:

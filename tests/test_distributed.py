@@ -108,6 +108,54 @@ def test_a_failing_member_raises_naming_it():
     assert isinstance(info.value.__cause__, ValueError)  # math domain error, from the worker
 
 
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    import signal
+    import time
+
+    pids = tmp_path / "pids"
+    script = f"""
+import os, time
+from jaxseep.distribute import run_members
+open({str(pids)!r}, "w").write("")
+run_members(time.sleep, [30.0] * 4, workers=2)
+"""
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + 120
+        workers = []
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.5)
+            out = subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True,
+                                 text=True).stdout.split()
+            workers = [int(w) for w in out if _is_worker(int(w))]
+        assert len(workers) == 2, "the pool did not start"
+        time.sleep(2.0)  # the workers are inside their first 30 s member
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        assert not any(_alive(w) for w in workers), "a worker outlived its parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+
+
+def _is_worker(pid: int) -> bool:
+    try:
+        return b"spawn_main" in open(f"/proc/{pid}/cmdline", "rb").read()
+    except OSError:
+        return False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = open(f"/proc/{pid}/stat").read().split()[2]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_the_partial_table_skips_finished_members_and_a_cut_line(tmp_path):
     from jaxseep.distribute import read_table, run_members
 
