@@ -37,7 +37,7 @@ import jax.numpy as jnp
 from jaxseep import analytic
 from jaxseep.cell._detect import gap_signed_distances
 from jaxseep.cell._loop import Observer
-from jaxseep.cell._proxies import probe_max_seepage
+from jaxseep.cell._proxies import _gap_push, probe_max_seepage
 from jaxseep.dem import CYTOPLASM, MEMBRANE
 
 __all__ = ["GapMargin", "gap_margin", "ring_tensions", "gap_pretension"]
@@ -119,15 +119,8 @@ def gap_margin(scene, params, state, n_membrane: int, temperature: float = 0.02,
     ex, ey = x[g2] - x[gap], y[g2] - y[gap]
     spacing = jnp.sqrt(ex * ex + ey * ey)
     nx, ny = -ey / spacing, ex / spacing  # inward normal of a counter-clockwise ring
-    px, py, rp = x[nm:], y[nm:], r[nm:]
-    push = jnp.zeros_like(px)
-    for m in (gap, g2):
-        dx, dy = px - x[m], py - y[m]
-        d = jnp.sqrt(dx * dx + dy * dy)
-        reff = rp * r[m] / (rp + r[m])
-        f = scene.law.force(params.kmp, reff, r[m] + rp - d)
-        push = push + f * (dx * nx + dy * ny) / d
-    push = jnp.where(active, push, 0.0)
+    rp = r[nm:]
+    push = _gap_push(scene, params, state, nm, gap, active)
     t0, rest, rm = gap_pretension(params, state, nm, gap)
     ones = jnp.ones_like(rp)
     pt = analytic.PretensionParams(kmp=params.kmp * ones, kmm=params.kmm * ones, rm=rm, rp=rp,
