@@ -12,8 +12,9 @@ runs.jsonl`` (appended as it finishes), so a killed run resumes where it stopped
     python -m benchmarks.experiments.ensemble_reference [--seeds 32] [--ratios ...]
         [--worker I/N]
 
-``--worker I/N`` runs every N-th job starting at I (two processes use both cores; they
-append to separate files ``runs.I.jsonl`` that the analysis reads together). The analysis
+``--worker I/N`` runs the jobs of the seeds ``s`` with ``s mod N = I`` (two processes use both
+cores, each initialising only its own seeds; they append to separate files ``runs.I.jsonl``
+that the analysis reads together). The analysis
 (bias, coverage, cost of each estimator) is
 :mod:`benchmarks.experiments.ensemble_estimators`.
 """
@@ -108,7 +109,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.experiments.ensemble_reference")
     ap.add_argument("--seeds", type=int, default=32)
     ap.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
-    ap.add_argument("--worker", default="0/1", help="I/N: run every N-th job from I")
+    ap.add_argument("--worker", default="0/1", help="I/N: run the jobs of the seeds s with "
+                    "s mod N = I")
     ap.add_argument("--only", default="", help="run only the jobs whose key contains this "
                     "(e.g. /spsa/)")
     args = ap.parse_args(argv)
@@ -121,7 +123,7 @@ def main(argv=None):
     jax.config.update("jax_compilation_cache_dir",
                       str(Path.home() / ".cache" / "jaxseep" / "xla-benchmarks"))
     done = read_runs()
-    todo = [j for k, j in enumerate(jobs(args.seeds, tuple(args.ratios))) if k % n == i
+    todo = [j for j in jobs(args.seeds, tuple(args.ratios)) if j[2] % n == i
             and j[0] not in done and args.only in j[0]]
     path = out_dir() / f"runs.{i}{args.only.strip('/').replace('/', '-')}.jsonl"
     cells = {}

@@ -39,7 +39,7 @@ def plot(data: dict, path) -> None:
         for j, b in enumerate(g2):
             ax.text(b, a, f"{rms[i, j]:.3f}", ha="center", va="center", color="w", fontsize=8)
     ax.plot(data["path"][p2], data["path"][p1], "r.-", ms=3, lw=1, label="optimiser path")
-    ax.plot([data["fitted"][p2]], [data["fitted"][p1]], "r*", ms=12, label="fitted")
+    ax.plot([data["fitted"][p2]], [data["fitted"][p1]], "r*", ms=12, label="surrogate's minimum")
     ax.set_xlabel(f"{p2} [µm]")
     ax.set_ylabel(f"{p1} [nN/µm²]")
     ax.legend(loc="lower left", fontsize=8)
@@ -100,11 +100,18 @@ def main(argv=None):
         rows = {round(row["kmp_ratio"], 6): row["eps_star_mean"]
                 for row in json.loads(ref.read_text())["rows"]}
         data["default_means"] = [rows.get(round(q, 6)) for q in r.ratios]
+        if None not in data["default_means"]:
+            dev = [m - t for m, t in zip(data["default_means"], r.targets)]
+            data["default_rms"] = (sum(d * d for d in dev) / len(dev)) ** 0.5
+            data["default_max_dev"] = max(abs(d) for d in dev)
     data["what"] = ("k_cytoplasm and bond_rest of the default cell fitted to the paper's "
                     "table: grid x map seeds, quadratic surrogate per ratio minimised by optax "
                     "(Adam) in the box, exact eps* of the verification seeds at the minimum")
     data["protocol"] = {"plate_speed": 0.025, "eps_max": 0.7}
-    data["wall_time_s"] = time.perf_counter() - t0
+    data["wall_time_s"] = time.perf_counter() - t0  # of this call (a resumed fit: seconds)
+    lines = [json.loads(x) for x in (work / "runs.jsonl").read_text().splitlines()[1:] if x]
+    data["table_runs"] = len(lines)  # every grid tried, the first (0.5, 1, 2 for both) too
+    data["table_member_seconds"] = sum(x.get("seconds", 0.0) for x in lines)
     write_json("fit_table", data)
     plot(data, results_dir() / "fit_table.png")
     log(f"fit_table: fitted {r.fitted}; exact {len(r.verify_seeds)}-seed means "

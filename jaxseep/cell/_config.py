@@ -36,7 +36,7 @@ _SPHERE_SMALL = dict(n_membrane=162, ring_radius=1.5, n_cytoplasm=24, growth_tim
                      relax_time=10.0, settle_time=10.0)
 
 #: The values of the "paper-fit" recipe (:data:`RECIPES`), from benchmarks/results/fit_table.json.
-_PAPER_FIT = {"k_cytoplasm": 0.245, "bond_rest": 0.05}
+_PAPER_FIT = {"k_cytoplasm": 0.23738867808759775, "bond_rest": 0.030950489249573807}
 
 FORMAT = 1  #: version of the cell recipe and files (part of every digest)
 _FAR = 1.0e4  # µm: position of a boundary that is switched off
@@ -169,8 +169,10 @@ class Recipe:
 
 
 #: The named recipes of the 2D cell. ``"default"``: :class:`CellConfig` as it is.
-#: ``"paper-fit"``: ``k_cytoplasm`` [nN/µm^2] and ``bond_rest`` [µm] fitted to the paper's
-#: table by :func:`jaxseep.cell.fit_table` (``benchmarks/results/fit_table.json``).
+#: ``"paper-fit"``: ``k_cytoplasm`` [nN/µm^2] and ``bond_rest`` [µm] at the minimum that
+#: :func:`jaxseep.cell.fit_table` found for the paper's table (``benchmarks/results/
+#: fit_table.json``); it does not reach the table (docs/cell.md, "Calibration to the paper's
+#: table", says by how much and why).
 RECIPES = {
     "default": Recipe("default", CellConfig(), (), "CellConfig() (docs/cell.md)"),
     "paper-fit": Recipe("paper-fit", CellConfig(),

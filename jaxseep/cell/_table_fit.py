@@ -65,6 +65,7 @@ class EnsembleFit:
     eps_max: float
     map_means: list
     map_rms: list
+    grid_best: Dict[str, float]
     fitted: Dict[str, float]
     surrogate_rms: float
     path: Dict[str, list]
@@ -224,7 +225,10 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
         return jnp.sqrt(jnp.mean((pred[0] - tgt_j) ** 2))
 
     opt = optax.adam(learning_rate)
-    zv = jnp.asarray(z[int(np.argmin(rms))])
+    k_best = int(np.argmin(rms))
+    grid_best = {**{n: float(grid[n][k]) for n, k in zip(params, points[k_best])},
+                 "rms": float(rms[k_best])}
+    zv = jnp.asarray(z[k_best])
     state = opt.init(zv)
     value_and_grad = jax.jit(jax.value_and_grad(surrogate_rms))
     path = []
@@ -251,7 +255,8 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
         params=params, base=base, grid=grid, ratios=ratios, targets=targets,
         map_seeds=[int(s) for s in map_seeds], verify_seeds=[int(s) for s in verify_seeds],
         eps_max=float(eps_max), map_means=means.reshape(shape + (len(ratios),)).tolist(),
-        map_rms=rms.reshape(shape).tolist(), fitted=fitted, surrogate_rms=float(best["rms"]),
+        map_rms=rms.reshape(shape).tolist(), grid_best=grid_best, fitted=fitted,
+        surrogate_rms=float(best["rms"]),
         path={k: [p[k] for p in path] for k in path[0]},
         verify_eps=veps.tolist(), verify_means=vmeans.tolist(),
         verify_rms=float(np.sqrt(np.mean((vmeans - tgt) ** 2))),

@@ -48,6 +48,7 @@ def test_the_fit_lies_in_the_box_no_worse_than_the_best_grid_point_and_is_verifi
         lo, hi = min(r.grid[name]), max(r.grid[name])
         assert lo * (1 - 1e-12) <= r.fitted[name] <= hi * (1 + 1e-12)
     assert r.surrogate_rms <= min(r.path["rms"]) + 1e-12
+    assert r.grid_best["rms"] == pytest.approx(np.min(r.map_rms), rel=1e-12)
     assert r.path["rms"][-1] <= r.path["rms"][0] + 1e-12  # the optimiser went downhill
     cell = jc.load_cell(0, jc.CellConfig.small())
     eps = [eps_of(jc.compress(cell, q, theta=r.fitted, **KW)) for q in RATIOS]
@@ -112,3 +113,13 @@ def test_the_cli_fit_reports_the_envelope_and_the_map(monkeypatch, capsys, fitte
     out = check_report(json.loads(capsys.readouterr().out), "calibrate")
     assert code == 0 and out["fitted"] == r.fitted and out["converged"] == r.within_tol
     assert out["units"]["fitted"] == {"k_cytoplasm": "nN/um^2", "bond_rest": "um"}
+
+
+def test_the_paper_fit_recipe_holds_the_shipped_fits_values():
+    from pathlib import Path
+
+    shipped = Path(__file__).parents[2] / "benchmarks" / "results" / "fit_table.json"
+    fitted = json.loads(shipped.read_text())["fitted"]
+    rec = jc.recipe("paper-fit")
+    assert rec.theta_dict == fitted and rec.config == jc.CellConfig()
+    assert jc.recipe("default").theta == ()
