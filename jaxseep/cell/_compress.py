@@ -18,10 +18,10 @@ import numpy as np
 from jaxseep.cell._build import Cell
 from jaxseep.cell._config import cell_params, cell_scene
 from jaxseep.cell._detect import seepage_test
-from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, PlateForce, concat_records,
-                                interval_scan, loop_start, run_intervals)
+from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, PlateForce, _built_neighbors,
+                                concat_records, interval_scan, loop_start, run_intervals)
 from jaxseep.cell._store import load_checkpoint, save_checkpoint
-from jaxseep.dem import build_neighbors, check_time_step, initialize, stack_trees
+from jaxseep.dem import check_time_step, initialize, stack_trees
 
 __all__ = ["Compression", "compress", "compress_ensemble", "CompressionStart",
            "compression_start", "compress_scan", "eps_star_summary", "prepare",
@@ -162,7 +162,8 @@ def prepare(cell: Cell, kmp_ratio, law=None, dt=None, theta=None):
         params, state = apply_theta(params, state, nm, theta)
     scene = cell_scene(config, state, growth=False)
     check_time_step(scene, params, state)
-    top = float(jnp.max(state.pos[-1][:nm] + state.radius[:nm]))  # along the wall normal
+    top = float(np.max(np.asarray(state.pos[-1])[:nm]  # along the wall normal
+                       + np.asarray(state.radius)[:nm]))
     params = params.replace(plate_y0=top, plate_speed=0.0)
     return config, scene, params, state
 
@@ -196,14 +197,15 @@ def _relax(scene, nm, params, state, relax_time, check_every, chunk_intervals, *
     the exact detector. Returns ``(scene, state, seeped, first)``: the state at the end (time
     reset to 0), whether (per member) a particle seeped, and the first seeped record (particle,
     gap, distance) of a single member (None if none)."""
+    nbrs = _built_neighbors(scene.neighbors, state, batched)
     if batched:
-        state, nbrs = jax.vmap(lambda p, s: initialize(scene, p, s))(params, state)
+        state, _ = jax.vmap(lambda p, s, nb: initialize(scene, p, s, nb))(params, state, nbrs)
         dt = float(np.asarray(params.dt).ravel()[0])
     else:
-        state, nbrs = initialize(scene, params, state)
+        state, _ = initialize(scene, params, state, nbrs)
         dt = float(params.dt)
     n_relax = _n_relax(relax_time, dt, check_every)
-    limit = jnp.full(np.shape(np.asarray(params.dt)) if batched else (), n_relax, jnp.int32)
+    limit = np.full(np.shape(np.asarray(params.dt)) if batched else (), n_relax, np.int32)
     scene, state, nbrs, _, count, records = run_intervals(
         scene, params, state, nbrs, limit, chunk_intervals=chunk_intervals,
         check_every=check_every, observers=default_observers(nm), event=FirstSeepage(),
@@ -312,7 +314,7 @@ def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str
             return finish("seeped_before_compression", state, params, scene, None,
                           relax_steps, part=part, gap=gap, dist=dist)
         params = params.replace(plate_speed=float(plate_speed))
-        nbrs = build_neighbors(scene.neighbors, state)
+        nbrs = _built_neighbors(scene.neighbors, state)
         start = None
     else:
         scene, state, nbrs, params, start, relax_steps = resumed
@@ -326,7 +328,7 @@ def compress(cell: Cell, kmp_ratio: Optional[float] = None, *, law: Optional[str
                             done=dn, count=ct, records=recs, relax_steps=relax_steps)
 
     scene, state, nbrs, done, count, records = run_intervals(
-        scene, params, state, nbrs, jnp.asarray(n_total, jnp.int32),
+        scene, params, state, nbrs, np.asarray(n_total, np.int32),
         chunk_intervals=chunk_intervals, check_every=check_every,
         observers=default_observers(nm), event=FirstSeepage(), progress=progress,
         label="compression", total_intervals=n_total, on_chunk=save, start=start,
@@ -380,7 +382,7 @@ def compression_start(cell: Cell, kmp_ratio: Optional[float] = None, *,
         scene, state, seeped, _, _, _ = _relax(scene, nm, params, state, relax_time,
                                                check_every, chunk_intervals)
         seeped_before = bool(seeped)
-        nbrs = build_neighbors(scene.neighbors, state)
+        nbrs = _built_neighbors(scene.neighbors, state)
     params = params.replace(plate_speed=float(plate_speed))
     D = float(cell.diameter)
     n_int = int(_n_compress(eps_max, D, plate_speed, params.dt, check_every))
@@ -453,7 +455,7 @@ def _compress_batched(cells, kmp_ratio, *, law=None, plate_speed=0.025, dt=None,
     D = np.array([c.diameter for c in cells])
     dt_v = float(np.asarray(params.dt)[0])
     params = params.replace(plate_speed=jnp.full((len(cells),), float(plate_speed)))
-    nbrs = jax.vmap(lambda s: build_neighbors(scene.neighbors, s))(state)
+    nbrs = _built_neighbors(scene.neighbors, state, batched=True)
     n_total = _n_compress(eps_max, D, plate_speed, dt_v, check_every).astype(np.int32)
     n_total = np.where(leaked, 0, n_total)
     scene, state, nbrs, done, count, records = run_intervals(

@@ -35,8 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.cell._detect import seepage_test
-from jaxseep.dem import (build_neighbors, plate_force, raise_for_flags, rerun_on_overflow, step,
-                         step_batched, step_each)
+from jaxseep.dem import (allocate_neighbors, plate_force, raise_for_flags, rerun_on_overflow,
+                         step, step_batched, step_each)
 
 __all__ = ["Observer", "ExactSeepage", "PlateForce", "FirstSeepage", "LoopState",
            "interval_scan", "loop_start", "run_intervals", "tree_where", "concat_records"]
@@ -122,6 +122,19 @@ def _vm(fn, batched):
     return jax.vmap(fn) if batched else fn
 
 
+def _built_neighbors(spec, state, batched=False):
+    """The neighbour list of ``state`` for ``spec`` (:func:`jaxseep.dem.allocate_neighbors`;
+    ``batched``: one per member of a leading axis) as one compiled program: the same table
+    as the build run op by op, without compiling each of its few hundred operations in every
+    new process."""
+    return _compiled_build(state, spec=spec, batched=bool(batched))
+
+
+@functools.partial(jax.jit, static_argnames=("spec", "batched"))
+def _compiled_build(state, *, spec, batched):
+    return _vm(lambda s: allocate_neighbors(spec, s), batched)(state)
+
+
 def loop_start(scene, params, state, nbrs, *, observers: Sequence[Observer], ctx=None,
                done=None, batched=False) -> LoopState:
     """The :class:`LoopState` at the start of a run: the observers' :meth:`Observer.init`,
@@ -129,9 +142,10 @@ def loop_start(scene, params, state, nbrs, *, observers: Sequence[Observer], ctx
     shape = jnp.shape(state.time)
     observed = tuple(_vm(lambda c, p, s, o=o: o.init(c, scene, p, s), batched)(ctx, params, state)
                      for o in observers)
-    return LoopState(state=state, nbrs=nbrs, flags=jnp.zeros(shape, jnp.int32),
-                     count=jnp.zeros(shape, jnp.int32),
-                     done=jnp.zeros(shape, bool) if done is None else done, observed=observed)
+    # host zeros: constants under a trace, and no compiled program when called eagerly
+    return LoopState(state=state, nbrs=nbrs, flags=np.zeros(shape, np.int32),
+                     count=np.zeros(shape, np.int32),
+                     done=np.zeros(shape, bool) if done is None else done, observed=observed)
 
 
 def interval_scan(scene, params, start: LoopState, *, n_intervals: int, check_every: int,
@@ -268,8 +282,7 @@ def run_intervals(scene, params, state, nbrs, limit, *, chunk_intervals: int, ch
 
         def call(sc, given=scene.neighbors, c=c):
             if sc.neighbors != given:
-                build = lambda s: build_neighbors(sc.neighbors, s)  # noqa: E731
-                c = dataclasses.replace(c, nbrs=_vm(build, batched)(c.state))
+                c = dataclasses.replace(c, nbrs=_built_neighbors(sc.neighbors, c.state, batched))
             out = _chunk(params, c, limit, ctx, scene=sc, n_intervals=chunk_intervals,
                          check_every=check_every, observers=observers, event=event,
                          batched=batched)
@@ -277,7 +290,7 @@ def run_intervals(scene, params, state, nbrs, limit, *, chunk_intervals: int, ch
 
         scene, (c, rec), flags = rerun_on_overflow(call, scene)
         raise_for_flags(flags, what, f"reduce dt (now {float(np.max(np.asarray(params.dt)))} s)")
-        c = dataclasses.replace(c, flags=jnp.zeros_like(c.flags))
+        c = dataclasses.replace(c, flags=np.zeros(np.shape(c.flags), np.int32))
         records.append({k: np.asarray(v) for k, v in rec.items()})
         if progress is not None:
             progress(label, int(np.min(np.asarray(c.count))), total_intervals)

@@ -15,9 +15,8 @@ import numpy as np
 
 from jaxseep.cell._build import Cell, initialise_cell
 from jaxseep.cell._config import CellConfig, float_dtype
-from jaxseep.cell._loop import concat_records
-from jaxseep.dem import (CYTOPLASM, MEMBRANE, NeighborSpec, Params, build_neighbors, cast_floats,
-                         make_state)
+from jaxseep.cell._loop import _built_neighbors, concat_records
+from jaxseep.dem import CYTOPLASM, MEMBRANE, NeighborSpec, Params, cast_floats, make_state
 from jaxseep.dem.io import CheckpointError, flatten_tree, load_npz, save_npz, unflatten_tree
 
 __all__ = ["cache_dir", "data_dir", "cache_name", "load_cell", "save_cell", "load_cell_file",
@@ -125,19 +124,25 @@ def load_cell_file(path, *, config=None, seed: Optional[int] = None, dtype=None)
 
 
 def _initial_state_like(cfg):
-    """A state of the right structure, shapes and dtypes for ``cfg`` (no random placement)."""
+    """A state of the right structure, shapes and dtypes for ``cfg`` (no random placement),
+    its leaves host zeros: only traced for its shapes, so that reading a cell compiles
+    nothing."""
+    like = jax.eval_shape(lambda: _state_like(cfg))
+    return jax.tree.map(lambda a: np.zeros(a.shape, a.dtype), like), None
+
+
+def _state_like(cfg):
     if cfg.dim == 3:
         from jaxseep.cell._build3d import state_like_3d
-        return state_like_3d(cfg), None
+        return state_like_3d(cfg)
     nm, n = cfg.n_membrane, cfg.n
     zeros = np.zeros(n)
     ptype = np.concatenate([np.full(nm, MEMBRANE), np.full(n - nm, CYTOPLASM)])
     ring = np.arange(nm)
     partners = np.stack([(ring - 1) % nm, (ring + 1) % nm], axis=1)
-    st = make_state((jnp.asarray(zeros), jnp.asarray(zeros)), np.ones(n), ptype,
-                    bond_partner=partners, bond_rest=np.ones((nm, 2)),
-                    mobile=(np.ones(n), np.ones(n)))
-    return st, None
+    return make_state((jnp.asarray(zeros), jnp.asarray(zeros)), np.ones(n), ptype,
+                      bond_partner=partners, bond_rest=np.ones((nm, 2)),
+                      mobile=(np.ones(n), np.ones(n)))
 
 
 
@@ -172,7 +177,7 @@ def load_checkpoint(path, *, meta, like_state, scene):
     spec = NeighborSpec(**spec_d)
     scene = scene.replace(neighbors=spec)
     state = unflatten_tree("state", arrays, like_state, path)
-    nbrs = unflatten_tree("nbrs", arrays, build_neighbors(spec, state), path)
+    nbrs = unflatten_tree("nbrs", arrays, _built_neighbors(spec, state), path)
     like_params = jax.tree.map(lambda x: np.asarray(x, np.asarray(like_state.radius).dtype),
                                Params())
     params = unflatten_tree("params", arrays, like_params, path)

@@ -20,6 +20,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxseep.dem import _neighbors
 from jaxseep.dem._forces import _kind_stiffness, _pairs, masses, total_force
@@ -247,8 +248,8 @@ def check_time_step(scene, params, state, nbrs=None, **kw):
     limit = critical_dt(scene, params, state, nbrs, **kw)
     if isinstance(limit, jax.core.Tracer):
         return
-    dt_max = float(jnp.max(jnp.asarray(dt)))
-    lim = float(jnp.min(jnp.asarray(limit)))
+    dt_max = float(np.max(np.asarray(dt)))
+    lim = float(np.min(np.asarray(limit)))
     if not (dt_max <= lim):
         raise ValueError(
             f"dt: time step {dt_max:.6g} s exceeds the critical time step {lim:.6g} s of the "

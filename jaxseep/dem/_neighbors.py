@@ -94,7 +94,8 @@ class NeighborSpec:
         (default: a quarter of the extent plus one cell), capacities measured on ``state``
         times ``headroom`` unless given (``half_capacity=0``: no half tables). Cells are sized
         for ``radius_target`` (growth)."""
-        r_max = float(jnp.max(jnp.maximum(state.radius, state.radius_target)))
+        r_max = float(np.max(np.maximum(np.asarray(state.radius),
+                                        np.asarray(state.radius_target))))
         skin = 0.3 * r_max if skin is None else float(skin)
         cell_size = 2.0 * r_max + skin
         pos = [np.asarray(p) for p in state.pos]

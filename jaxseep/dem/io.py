@@ -217,7 +217,7 @@ def unflatten_tree(prefix: str, arrays: dict, like, path, strict_dtype: bool = T
         if a.shape != ref.shape or (strict_dtype and a.dtype != ref.dtype):
             raise CheckpointError(f"{path}: array {key!r} has shape {a.shape} {a.dtype}, this "
                                   f"run needs {ref.shape} {ref.dtype}")
-        out.append(jax.numpy.asarray(a))
+        out.append(jax.device_put(a))  # jnp.asarray would compile a program per shape
     return jax.tree_util.tree_unflatten(treedef, out)
 
 
