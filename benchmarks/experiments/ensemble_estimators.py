@@ -16,6 +16,9 @@ runs (docs/cell.md, "Ensemble gradients"). Reads the runs of
   failure's derivative through the whole run) on the same number of seeds, one differentiated
   run each; **hybrid_proxy**, **hybrid_smooth**: the proxy as a control variate of the finite
   differences on half of the subset (``jaxseep.cell.hybrid_ci95``);
+- ``small_subsets``: fd and spsa on 8 and 10 seeds, with their runs as a fraction of the
+  reference's (the target: at most a third) and ``coverage_of_disjoint_reference``: how often
+  the interval contains the finite-difference mean of the *other* seeds (no seed shared);
 - for each, over ``--draws`` random subsets of the seeds: the mean estimate (its bias against the
   reference), the fraction of intervals that contain the reference (coverage), the fraction that
   exclude zero where the reference does, and the cost per parameter. Subsets are drawn from the
@@ -28,6 +31,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import Optional
 
 import numpy as np
 
@@ -131,6 +135,21 @@ def score_hybrid(fd: dict, proxy: dict, ref: float, ref_excludes_zero: bool, sub
             "mean_correlation_in_subsets": float(np.nanmean(rhos))}
 
 
+def disjoint(samples: dict, reference: dict, k: int, draws: int, rng) -> Optional[float]:
+    """How often the interval of ``k`` seeds of ``samples`` contains the mean of ``reference``
+    (the finite differences) over the *other* seeds: coverage with no seed shared."""
+    seeds = [s for s, v in samples.items() if v is not None and s in reference]
+    if len(seeds) < k or len(reference) - k < 8:
+        return None
+    hits = 0
+    for _ in range(draws):
+        pick = set(rng.choice(seeds, size=k, replace=False).tolist())
+        _, lo, hi, _ = _ci(samples[s] for s in pick)
+        rest = np.mean([v for s, v in reference.items() if s not in pick])
+        hits += lo <= rest <= hi
+    return hits / draws
+
+
 def half_split(samples: dict, draws: int, rng) -> dict:
     """Disjoint halves: how often the interval of one half contains the other half's mean."""
     seeds = [s for s, v in samples.items() if v is not None and math.isfinite(v)]
@@ -146,7 +165,7 @@ def half_split(samples: dict, draws: int, rng) -> dict:
     return {"half": k, "draws": draws, "other_half_mean_in_interval": hits / draws}
 
 
-def analyse(subset: int = 16, draws: int = 400, rng_seed: int = 0) -> dict:
+def analyse(subset: int = 16, draws: int = 400, rng_seed: int = 0, small=(8, 10)) -> dict:
     runs = read_runs()
     rng = np.random.default_rng(rng_seed)
     table = []
@@ -188,6 +207,19 @@ def analyse(subset: int = 16, draws: int = 400, rng_seed: int = 0) -> dict:
                 row["estimators"]["hybrid_" + name] = dict(
                     score_hybrid(fd, px, m, excl, subset, subset // 2, draws, rng),
                     plain_runs_per_seed_with_fd=2, differentiated_runs_per_seed=1)
+            ref_runs = 2 * n
+            row["reference"]["fd_runs"] = ref_runs
+            row["small_subsets"] = {}
+            for k in small:  # the cheapest that still holds: fd on k seeds, SPSA on k seeds
+                row["small_subsets"][str(k)] = {
+                    "fd": dict(score(fd, m, excl, k, draws, rng), runs=2 * k,
+                               fraction_of_reference_runs=2 * k / ref_runs,
+                               coverage_of_disjoint_reference=disjoint(fd, fd, k, draws, rng)),
+                    "spsa": dict(score(ps["spsa"][p], m, excl, k, draws, rng), runs=2 * k,
+                                 parameters=len(PARAMS),
+                                 fraction_of_reference_runs=2 * k / ref_runs / len(PARAMS),
+                                 coverage_of_disjoint_reference=disjoint(ps["spsa"][p], fd, k,
+                                                                         draws, rng))}
             table.append(row)
             r = row["reference"]
             print(f"{ratio} d<eps*>/d{p}: reference {m:+.4g} [{lo:+.4g}, {hi:+.4g}] "
@@ -198,7 +230,15 @@ def analyse(subset: int = 16, draws: int = 400, rng_seed: int = 0) -> dict:
                           f"{e['coverage_of_reference']:.2f}, excludes 0 "
                           f"{e['excludes_zero_with_reference_sign']}, "
                           f"width {e['mean_ci_width']:.3g}")
-    return {"runs_read": len(runs), "subset": subset, "draws": draws, "table": table}
+            for k, ests in row["small_subsets"].items():
+                for name, e in ests.items():
+                    if "bias" in e:
+                        print(f"   {name} on {k} seeds ({e['fraction_of_reference_runs']:.2f} of "
+                              f"the reference's runs): coverage {e['coverage_of_reference']:.2f},"
+                              f" excludes 0 {e['excludes_zero_with_reference_sign']}, disjoint "
+                              f"coverage {e['coverage_of_disjoint_reference']}")
+    return {"runs_read": len(runs), "subset": subset, "small_subsets": list(small),
+            "draws": draws, "table": table}
 
 
 def main(argv=None):

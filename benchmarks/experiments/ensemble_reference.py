@@ -22,8 +22,10 @@ that the analysis reads together). The analysis
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -111,8 +113,8 @@ def main(argv=None):
     ap.add_argument("--ratios", type=float, nargs="+", default=list(RATIOS))
     ap.add_argument("--worker", default="0/1", help="I/N: run the jobs of the seeds s with "
                     "s mod N = I")
-    ap.add_argument("--only", default="", help="run only the jobs whose key contains this "
-                    "(e.g. /spsa/)")
+    ap.add_argument("--only", default="", help="run only the jobs whose key matches this "
+                    "regular expression (e.g. /spsa/, or '^0.0593/[0-7]/proxy')")
     args = ap.parse_args(argv)
     i, n = (int(v) for v in args.worker.split("/"))
 
@@ -124,8 +126,9 @@ def main(argv=None):
                       str(Path.home() / ".cache" / "jaxseep" / "xla-benchmarks"))
     done = read_runs()
     todo = [j for j in jobs(args.seeds, tuple(args.ratios)) if j[2] % n == i
-            and j[0] not in done and args.only in j[0]]
-    path = out_dir() / f"runs.{i}{args.only.strip('/').replace('/', '-')}.jsonl"
+            and j[0] not in done and re.search(args.only, j[0])]
+    tag = f".{hashlib.sha1(args.only.encode()).hexdigest()[:8]}" if args.only else ""
+    path = out_dir() / f"runs.{i}{tag}.jsonl"  # a concurrent --only process: its own file
     cells = {}
     print(f"worker {i}/{n}: {len(todo)} runs to do", flush=True)
     for k, (key, ratio, seed, rel) in enumerate(todo):
