@@ -198,14 +198,19 @@ def analyse(subset: int = 16, draws: int = 400, rng_seed: int = 0, small=(8, 10)
             for kind in PROXY_KINDS:
                 px = ps["proxy"][kind][p]
                 name = "proxy" if kind == "event" else "smooth"
+                # the proxies ran on fewer seeds (each differentiated run costs several plain
+                # runs): scored on all of them
+                k_px = min(subset, sum(v is not None for v in px.values()))
+                if k_px < 3:
+                    continue
                 row["estimators"][name] = dict(
-                    score({s: v for s, v in px.items() if v is not None}, m, excl, subset,
+                    score({s: v for s, v in px.items() if v is not None}, m, excl, k_px,
                           draws, rng),
                     differentiated_runs_per_seed=1,
                     plain_runs_per_seed=(1 if kind == "event" else 0),
                     differentiated_run_cost_in_plain_runs=cost)
                 row["estimators"]["hybrid_" + name] = dict(
-                    score_hybrid(fd, px, m, excl, subset, subset // 2, draws, rng),
+                    score_hybrid(fd, px, m, excl, k_px, k_px // 2, draws, rng),
                     plain_runs_per_seed_with_fd=2, differentiated_runs_per_seed=1)
             ref_runs = 2 * n
             row["reference"]["fd_runs"] = ref_runs
