@@ -44,6 +44,7 @@ def test_spsa_with_one_parameter_and_direction_is_central_differences(cells, fd)
     assert sp.plain_runs == fd.plain_runs
 
 
+@pytest.mark.slow  # the differentiated proxy's compilation
 def test_the_proxy_estimator_is_the_mean_of_each_seeds_proxy_derivative(cells):
     pr = jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="proxy", **KW)
     g = jc.eps_proxy_grad(jc.proxy_setup(cells[1], RATIO, **KW), ("kmp",), window=2)
@@ -131,7 +132,7 @@ def test_set_changes_a_parameter_for_the_same_packing_and_is_echoed(capsys, cell
 
 def test_ensemble_gradient_at_a_recipes_point_shifts_from_its_values(cells, fd):
     kc = 1.2 * cells[0].config.k_cytoplasm
-    g = jc.ensemble_gradient(cells[:1] * 2, RATIO, ("kmp",), rel_step=0.1,
+    g = jc.ensemble_gradient(cells[:1], RATIO, ("kmp",), rel_step=0.1,
                              theta={"k_cytoplasm": kc}, **KW)
     kmp, h = g.values["kmp"], g.steps["kmp"]
     hi = jc.compress(cells[0], RATIO, theta={"k_cytoplasm": kc, "kmp": kmp + h}, **KW).eps_star

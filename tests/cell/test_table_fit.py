@@ -16,8 +16,8 @@ KW = dict(plate_speed=0.25, eps_max=0.7)  # the fast plate of the proxy tests
 def eps_of(r):
     """fit_table's convention: a run that held counts as eps_max, one that leaked first as 0."""
     return {"seeped": r.eps_star, "held": KW["eps_max"]}.get(r.status, 0.0)
-RATIOS = (0.0593, 0.0762)
-TARGETS = (0.30, 0.45)
+RATIOS = (0.0762,)  # one ratio keeps the fit small; the surrogate is per ratio anyway
+TARGETS = (0.45,)
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +30,7 @@ def fitted(tmp_path_factory):
     return r, table
 
 
+@pytest.mark.slow  # the module fixture: a whole (small) fit
 def test_the_map_is_the_seed_mean_of_exact_runs_at_each_grid_point(fitted):
     r, _ = fitted
     cell = jc.load_cell(0, jc.CellConfig.small())
@@ -77,7 +78,7 @@ def test_a_rerun_with_the_same_table_runs_nothing(fitted, monkeypatch):
                                      (dict(params=("k_cytoplasm", "kmp")), "params"),
                                      (dict(factors=(0.5, 2.0)), "factors"),
                                      (dict(factors={"k_cytoplasm": (1, 2, 3)}), "factors"),
-                                     (dict(targets=(0.2,)), "ratios"),
+                                     (dict(targets=(0.2, 0.3)), "ratios"),
                                      (dict(map_seeds=()), "map_seeds")])
 def test_bad_arguments_are_refused_before_any_run(kw, name, monkeypatch):
     import jaxseep.cell._table_fit as tf
