@@ -60,6 +60,7 @@ def runs(tmp_path_factory):
             "table": table}
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_two_processes_gather_the_single_process_table(runs):
     first, second = runs["outs"]
     assert second.strip() == ""  # process 0 reports the gathered table

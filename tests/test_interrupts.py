@@ -134,6 +134,7 @@ def test_cli_calibrate_target_eps_exits_130_with_one_line_on_sigint(tmp_path):
     assert err.strip().splitlines() == ["jaxseep: interrupted"]
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_cli_exits_130_within_seconds_while_one_compiled_call_runs_for_minutes(tmp_path):
     proc = _calibrate_subprocess(tmp_path, stuck=True)
     out, err = _interrupted(proc, 0.5)  # inside the compiled loop (10^12 iterations); the

@@ -32,6 +32,7 @@ def unsharded():
     return sweep_cell(SEEDS, RATIOS, config=CellConfig.small(), **KW)
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_ensemble_matches_one_run_at_a_time(unsharded):
     from jaxseep.cell import CellConfig, load_cell
     from jaxseep import cell as P

@@ -192,6 +192,7 @@ def test_ensemble_summary():
     assert s["eps_star_all"] == [0.4, 0.5, None, None]
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_batched_ensemble_equals_sequential(small_cell):
     from jaxseep.cell import compress_ensemble
 

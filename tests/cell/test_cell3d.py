@@ -63,6 +63,7 @@ def test_3d_cell_file_round_trip_is_exact(cell3d, tmp_path):
     assert back.diameter == cell3d.diameter
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_3d_compression_runs_the_one_loop_and_names_the_triangle(cell3d):
     c = compress(cell3d, 0.2, plate_speed=0.3, relax_time=2.0, eps_max=0.6)
     assert c.status in ("seeped", "held")

@@ -78,6 +78,7 @@ def test_reverse_mode_with_checkpointing_agrees_with_forward_mode():
     assert float(grads.kmp) > 0  # a stiffer contact holds the probe higher
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_jvp_through_a_neighbour_list_run_is_finite():
     from _dem_scenes import cell_params, mini_cell
 

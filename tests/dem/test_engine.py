@@ -250,6 +250,7 @@ def test_growth_raises_radii_at_the_rate_up_to_the_target():
     np.testing.assert_allclose(np.asarray(res.state.radius), [0.3, 0.25], rtol=1e-12)
 
 
+@pytest.mark.slow  # a long module: scheduled among the first (tests/conftest.py)
 def test_three_dimensional_scene_runs_and_conserves_energy():
     rng = np.random.default_rng(5)
     g = np.stack(np.meshgrid(*[np.arange(4)] * 3, indexing="ij"), -1).reshape(-1, 3) * 1.9
