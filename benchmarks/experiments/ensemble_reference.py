@@ -107,6 +107,14 @@ def jobs(n_seeds: int, ratios=RATIOS, params=PARAMS, rel_step=REL_STEP,
                for j in fd(r, seed, p)])
 
 
+def _append(path: Path, row: dict) -> None:
+    """One finished run, appended and synced (a killed worker loses at most the run it was in)."""
+    with open(path, "a") as fh:
+        fh.write(json.dumps(row) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.experiments.ensemble_reference")
     ap.add_argument("--seeds", type=int, default=32)
@@ -146,10 +154,7 @@ def main(argv=None):
                    "eps_proxy": eps_g, "eps_exact_same_run": g.eps_exact,
                    "d": {k: (v if v == v else None) for k, v in d.items()},
                    "wall_s": time.perf_counter() - t0}
-            with open(path, "a") as fh:
-                fh.write(json.dumps(row) + "\n")
-                fh.flush()
-                os.fsync(fh.fileno())
+            _append(path, row)
             print(f"[{k + 1}/{len(todo)}] {key} d={row['d']} ({row['wall_s']:.1f} s)", flush=True)
             continue
         config, _, params, state = jc.prepare(cell, ratio, None, None)
@@ -161,10 +166,7 @@ def main(argv=None):
         row = {"key": key, "ratio": ratio, "seed": seed, "rel": rel,
                "theta": theta, "eps_star": r.eps_star, "status": r.status,
                "steps": int(r.steps), "wall_s": time.perf_counter() - t0}
-        with open(path, "a") as fh:
-            fh.write(json.dumps(row) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        _append(path, row)
         print(f"[{k + 1}/{len(todo)}] {key} eps*={r.eps_star} ({row['wall_s']:.1f} s)",
               flush=True)
 

@@ -111,12 +111,13 @@ def _eps_value(row: dict, eps_max: float) -> float:
     return 0.0 if row["status"] == "seeped_before_compression" else float(eps_max)
 
 
-def _features(z: np.ndarray) -> np.ndarray:
-    """The full quadratic's features of log-parameter offsets ``z`` (rows: points)."""
-    z = np.atleast_2d(z)
-    cols = [np.ones(len(z))] + [z[:, i] for i in range(z.shape[1])]
+def _features(z, xp=np):
+    """The full quadratic's features of log-parameter offsets ``z`` (rows: points), in the
+    array module ``xp`` (numpy for the least squares, jax.numpy for the optimiser)."""
+    z = xp.atleast_2d(z)
+    cols = [xp.ones(z.shape[0])] + [z[:, i] for i in range(z.shape[1])]
     cols += [z[:, i] * z[:, j] for i in range(z.shape[1]) for j in range(i, z.shape[1])]
-    return np.stack(cols, axis=1)
+    return xp.stack(cols, axis=1)
 
 
 def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
@@ -218,10 +219,7 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
     coef_j, tgt_j = jnp.asarray(coef), jnp.asarray(tgt)
 
     def surrogate_rms(zv):
-        zz = zv[None, :]
-        cols = [jnp.ones(1)] + [zz[:, i] for i in range(len(params))]
-        cols += [zz[:, i] * zz[:, j] for i in range(len(params)) for j in range(i, len(params))]
-        pred = jnp.stack(cols, axis=1) @ coef_j
+        pred = _features(zv, jnp) @ coef_j
         return jnp.sqrt(jnp.mean((pred[0] - tgt_j) ** 2))
 
     opt = optax.adam(learning_rate)

@@ -134,8 +134,9 @@ def _factors(text: str, names: tuple):
 def _fit_table(args) -> int:
     from jaxseep.cli._common import Progress, check_output_file
 
+    from jaxseep.cell import FIT_PARAMS as allowed
+
     names = tuple(n.strip() for n in args.params.split(",") if n.strip())
-    allowed = ("k_cytoplasm", "bond_rest", "k_membrane", "drag")  # jaxseep.cell.FIT_PARAMS
     if len(names) < 2 or len(set(names)) != len(names) or not set(names) <= set(allowed):
         raise ValueError(f"--params: two or more distinct names of {', '.join(allowed)}, "
                          f"got {args.params!r}")
