@@ -7,7 +7,7 @@ Per-run results are appended to ``results/cell3d_eps_star.jsonl`` as they come (
 resumes from it); ``--assemble`` (also run at the end) writes ``results/cell3d_eps_star.json``
 (the default 3D cell; ``cell3d_eps_star_small.json`` for the reduced one):
 per ratio the seeds' ε* (mean, spread, statuses, the triangle passed), the 2D curve of
-``results/cell_eps_star.json`` at the same ratios, and the theory's max seepage force of a
+``results/cell_eps_star_all.json``, and the theory's max seepage force of a
 3-particle pore against the 2D gap (``jaxseep.analytic.max_seepage(..., pore=3)`` and
 ``pore=2``) at the cell's stiffnesses and radii.
 
@@ -133,7 +133,9 @@ def assemble(cell_name):
     sealed = [t["kmp_ratio"] for t in table if t["n_seeped_before"] == 0]
     lever = [x for x in rows if x["rm"] is not None]
     two_d = {}
-    path_2d = RESULTS / "cell_eps_star.json"
+    path_2d = RESULTS / "cell_eps_star_all.json"  # the paper's ratios and those around them
+    if not path_2d.exists():
+        path_2d = RESULTS / "cell_eps_star.json"
     if path_2d.exists():
         d = json.loads(path_2d.read_text())
         for row in d.get("rows", []):
@@ -146,14 +148,51 @@ def assemble(cell_name):
             "rows": table,
             "leaks_before_compression_at_or_below": max(held_before) if held_before else None,
             "sealed_at_or_above": min(sealed) if sealed else None,
-            "cell_2d": {"source": "results/cell_eps_star.json (the default 2D cell, 8 seeds)",
+            "cell_2d": {"source": f"results/{path_2d.name} (the default 2D cell)",
                         "rows": [{"kmp_ratio": r, **v} for r, v in sorted(two_d.items())]},
             "theory": _theory(ratios, config),
             "lever_rm": {"kmp_ratio": LEVER["kmp_ratio"], "runs": lever,
                          "base": [x for x in rows if x["rm"] is None
                                   and x["kmp_ratio"] == LEVER["kmp_ratio"]]}}
-    return write_json("cell3d_eps_star" + ("" if cell_name == "default" else f"_{cell_name}"),
-                      data)
+    name = "cell3d_eps_star" + ("" if cell_name == "default" else f"_{cell_name}")
+    _figure(data, RESULTS / f"{name}.png")
+    return write_json(name, data)
+
+
+def _figure(data, path):
+    """eps* of the 3D cell and of the 2D cell against kmp/kmm (mean and spread over the seeds;
+    a triangle at eps_max where every seed held), the ratios where seeds leaked before the plate
+    moved, and the thresholds the theory predicts from each cell's push on its pores
+    (results/cell3d_pore_load.json, where it has run)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+    for rows, fmt, c, label in ((data["rows"], "o-", "C0", f"3D {data['cell']} cell"),
+                                (data["cell_2d"]["rows"], "s--", "C1", "2D default cell")):
+        ok = [r for r in rows if r["eps_star_mean"] is not None]
+        ax.errorbar([r["kmp_ratio"] for r in ok], [r["eps_star_mean"] for r in ok],
+                    yerr=[r["eps_star_std"] or 0.0 for r in ok], fmt=fmt, color=c, capsize=3,
+                    label=label)
+        held = [r["kmp_ratio"] for r in rows if r.get("n_held") and r["eps_star_mean"] is None]
+        ax.plot(held, [data["eps_max"]] * len(held), "^", color=c)
+        leak = [r["kmp_ratio"] for r in rows if r.get("n_seeped_before")]
+        ax.plot(leak, [0.0] * len(leak), "x", color=c, ms=8)
+    load = RESULTS / "cell3d_pore_load.json"  # measured on the default cells
+    if load.exists() and data["cell"] == "default":
+        lp = json.loads(load.read_text())
+        for key, c in (("3d", "C0"), ("2d", "C1")):
+            t = lp[key]["nearest"]["predicted_threshold_own_pore"]
+            ax.axvspan(t["min"], t["max"], color=c, alpha=0.18,
+                       label=f"theory's threshold from the {key.upper()} cell's push")
+    ax.set_xlabel("kmp/kmm")
+    ax.set_ylabel("ε* (x: seeds that leak before compression; ^: held)")
+    ax.set_ylim(-0.03, data["eps_max"] + 0.15)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
 
 
 def main(argv=None):

@@ -38,7 +38,7 @@ from jaxseep.cell._mesh import ICOSPHERE_COUNTS, SphereMesh, icosphere, icospher
 from jaxseep.cell._loop import (ExactSeepage, FirstSeepage, LoopState, Observer, PlateForce,
                                 concat_records, interval_scan, loop_start, run_intervals)
 from jaxseep.cell._gap_margin import GapMargin, gap_margin, gap_pretension, ring_tensions
-from jaxseep.cell._measure import contact_load, measure
+from jaxseep.cell._measure import contact_load, measure, pore_load
 from jaxseep.cell._proxies import (Capacities, GradResult, MeanGradResult,
                                    ProxyConfig, ProxyResult, ProxySetup, SeepageProxies,
                                    ensemble_static, eps_proxy, eps_proxy_grad,
@@ -54,7 +54,7 @@ __all__ = [
     "CellConfig", "PAPER_TABLE", "DEFAULT_SEEDS", "cell_params", "cell_scene", "float_dtype",
     "Recipe", "RECIPES", "recipe",
     # initialisation, measurement, files
-    "Cell", "initialise_cell", "measure", "contact_load",
+    "Cell", "initialise_cell", "measure", "contact_load", "pore_load",
     "load_cell", "cache_dir", "data_dir", "cache_name", "save_cell", "load_cell_file",
     "save_checkpoint", "load_checkpoint",
     # detection

@@ -10,8 +10,9 @@ import numpy as np
 from jaxseep.cell._config import CellConfig, cell_params
 from jaxseep.cell._detect import seepage_test
 from jaxseep.contact import get_law
+from jaxseep.dem import CYTOPLASM, MEMBRANE
 
-__all__ = ["measure", "contact_load"]
+__all__ = ["measure", "contact_load", "pore_load"]
 
 
 def measure(config: CellConfig, state) -> dict:
@@ -52,15 +53,13 @@ def measure(config: CellConfig, state) -> dict:
             "leaked": int(test.n_outside)}
 
 
-def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None, law=None):
-    """Per particle, the sum of the magnitudes of its particle contact forces [nN] (numpy;
-    laws (15)/(17), ``law`` defaulting to the config's): the paper's Fig. 11 colour ("net contact
-    force on each particle", darker for higher forces). At equilibrium the vector sum is about
-    zero, so the load carried, not the resultant, is what shows the stress pattern."""
+def _contact_forces(cell_or_state, params, config, law):
+    """Every touching pair ``(i, j)`` of alive particles and its contact force [nN] on ``j``
+    (a vector along ``x_j - x_i``, laws (15)/(17)), in any dimension (numpy)."""
     from scipy.spatial import cKDTree
 
     state = getattr(cell_or_state, "state", cell_or_state)
-    x, y = (np.asarray(p) for p in state.pos)
+    pos = np.stack([np.asarray(p) for p in state.pos], axis=1)
     r = np.asarray(state.radius)
     t = np.asarray(state.ptype)
     alive = np.flatnonzero(np.asarray(state.alive))
@@ -68,17 +67,52 @@ def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None
     if params is None:
         params = cell_params(cfg)
     law = get_law(law if law is not None else (cfg.law if cfg is not None else "linear"))
-    pts = np.stack([x[alive], y[alive]], axis=1)
-    pairs = cKDTree(pts).query_pairs(2.0 * float(np.max(r[alive])), output_type="ndarray")
+    pairs = cKDTree(pos[alive]).query_pairs(2.0 * float(np.max(r[alive])), output_type="ndarray")
     i, j = alive[pairs[:, 0]], alive[pairs[:, 1]]
-    dist = np.hypot(x[j] - x[i], y[j] - y[i])
+    d = pos[j] - pos[i]
+    dist = np.sqrt(np.sum(d * d, axis=1))
     overlap = r[i] + r[j] - dist
     kind = t[i] + t[j]
     k = np.where(kind == 1, float(params.kmp),
                  np.where(kind == 0, float(params.k_membrane), float(params.k_cytoplasm)))
     reff = r[i] * r[j] / (r[i] + r[j])
     f = np.asarray(law.force(k, reff, np.maximum(overlap, 0.0)))
-    load = np.zeros(len(r))
-    np.add.at(load, i, f)
-    np.add.at(load, j, f)
+    return i, j, f[:, None] * d / np.where(dist > 0, dist, 1.0)[:, None], t, len(r)
+
+
+def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None, law=None):
+    """Per particle, the sum of the magnitudes of its particle contact forces [nN] (numpy;
+    laws (15)/(17), ``law`` defaulting to the config's; 2D or 3D): the paper's Fig. 11 colour
+    ("net contact force on each particle", darker for higher forces). At equilibrium the vector
+    sum is about zero, so the load carried, not the resultant, is what shows the stress
+    pattern."""
+    i, j, f, _, n = _contact_forces(cell_or_state, params, config, law)
+    size = np.sqrt(np.sum(f * f, axis=1))
+    load = np.zeros(n)
+    np.add.at(load, i, size)
+    np.add.at(load, j, size)
     return load
+
+
+def pore_load(cell_or_state, params=None, config: Optional[CellConfig] = None, law=None, *,
+              min_contacts: int = 1):
+    """Per particle, the magnitude [nN] of the resultant of the contact forces that membrane
+    particles exert on it (numpy; 2D or 3D), for cytoplasm particles that touch at least
+    ``min_contacts`` membrane particles (zero for the others and for membrane particles). For a
+    cytoplasm particle held in a pore (``min_contacts`` = 2 for a gap of the 2D ring, 3 for a
+    triangle of the 3D membrane) this is the seepage force ``Fseep`` the pore resists
+    (docs/theory.md eq. (3)); the pore holds while it stays below the pore's maximum
+    (``jaxseep.analytic.max_seepage``, ``pore=2`` or ``pore=3``)."""
+    if int(min_contacts) != min_contacts or min_contacts < 1:
+        raise ValueError(f"min_contacts: a positive whole number of contacts, got {min_contacts!r}")
+    i, j, f, t, n = _contact_forces(cell_or_state, params, config, law)
+    res = np.zeros((n, f.shape[1]))
+    count = np.zeros(n, int)
+    touching = np.sum(f * f, axis=1) > 0
+    mc = (t[i] == MEMBRANE) & (t[j] == CYTOPLASM) & touching  # membrane i pushes j along +d
+    cm = (t[i] == CYTOPLASM) & (t[j] == MEMBRANE) & touching
+    np.add.at(res, j[mc], f[mc])
+    np.add.at(res, i[cm], -f[cm])
+    np.add.at(count, j[mc], 1)
+    np.add.at(count, i[cm], 1)
+    return np.where(count >= min_contacts, np.sqrt(np.sum(res * res, axis=1)), 0.0)
