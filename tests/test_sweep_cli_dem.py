@@ -195,7 +195,7 @@ def test_bad_plot_path_is_refused_before_the_run(name, tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("argv, missing", [(["--seeds", "0,99"], [99]),
-                                           (["--small", "--seeds", "0-1"], [0, 1])])
+                                           (["--small", "--seeds", "0-3"], [2, 3])])
 def test_unshipped_seeds_are_initialised_first_after_one_message(argv, missing, tmp_path,
                                                                  monkeypatch):
     import jaxseep.cell

@@ -104,6 +104,8 @@ def _place(config: CellConfig, seed: int):
 
 
 def _initial_state(config: CellConfig, seed: int):
+    """``(state, division_directions)`` of a 2D cell before growth (unit vectors,
+    ``(n_cytoplasm, 2)``)."""
     (mx, my), (px, py), angle = _place(config, seed)
     nm, nc = config.n_membrane, config.n_cytoplasm
     x = np.concatenate([mx, px, px])  # daughters parked on their parents until division
@@ -119,21 +121,22 @@ def _initial_state(config: CellConfig, seed: int):
     state = make_state((jnp.asarray(x), jnp.asarray(y)), radius, ptype, radius_target=target,
                        alive=alive, bond_partner=partners, mobile=(mob, mob),
                        bond_rest=np.full((nm, 2), config.bond_rest))
-    return state, angle
+    return state, np.stack([np.cos(angle), np.sin(angle)], axis=1)
 
 
-def _divide(config: CellConfig, state, angle):
-    """Every grown cytoplasm particle splits into two of half its area (radius r0), placed at
-    ``±r0/2`` along its division direction; the daughters are the preallocated slots."""
+def _divide(config: CellConfig, state, direction):
+    """Every grown cytoplasm particle splits into two of half its area (2D) or volume (3D), of
+    radius ``r0``, placed at ``±r0/2`` along its division direction (``direction``: unit
+    vectors, ``(n_cytoplasm, dim)``); the daughters are the preallocated slots."""
     nm, nc = config.n_membrane, config.n_cytoplasm
     r0 = config.r_cytoplasm0
-    x, y = (np.array(p) for p in state.pos)
+    pos = np.stack([np.array(p) for p in state.pos], axis=1)
     par = slice(nm, nm + nc)
     dau = slice(nm + nc, nm + 2 * nc)
-    ux, uy = 0.5 * r0 * np.cos(angle), 0.5 * r0 * np.sin(angle)
-    px, py = x[par].copy(), y[par].copy()
-    x[par], y[par] = px + ux, py + uy
-    x[dau], y[dau] = px - ux, py - uy
+    shift = 0.5 * r0 * direction
+    parent = pos[par].copy()
+    pos[par] = parent + shift
+    pos[dau] = parent - shift
     radius = np.array(state.radius)
     radius[nm:] = r0
     target = np.array(state.radius_target)
@@ -141,9 +144,9 @@ def _divide(config: CellConfig, state, angle):
     alive = np.array(state.alive)
     alive[dau] = True
     zeros = tuple(jnp.zeros_like(p) for p in state.pos)
-    return state.replace(pos=(jnp.asarray(x), jnp.asarray(y)), radius=jnp.asarray(radius),
-                         radius_target=jnp.asarray(target), alive=jnp.asarray(alive),
-                         vel=zeros, force=zeros)
+    return state.replace(pos=tuple(jnp.asarray(pos[:, a]) for a in range(pos.shape[1])),
+                         radius=jnp.asarray(radius), radius_target=jnp.asarray(target),
+                         alive=jnp.asarray(alive), vel=zeros, force=zeros)
 
 
 def _snapshot(state):
@@ -191,7 +194,7 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
     dt_float = float_dtype(dtype)
     t0 = _time.perf_counter()
     make_initial = _build3d.initial_state_3d if config.dim == 3 else _initial_state
-    state, angle = make_initial(config, int(seed))
+    state, direction = make_initial(config, int(seed))
     state = cast_floats(state, dt_float)
     stages = {"placed": _snapshot(state)}
     scene = cell_scene(config, state.replace(radius_target=jnp.maximum(
@@ -237,8 +240,7 @@ def initialise_cell(seed: int = 0, config: Optional[CellConfig] = None, *,
     if not np.allclose(r_c, r_division):
         raise SimulationError("initialise_cell: growth did not reach the division size")
     stages["grown"] = _snapshot(state)
-    divide = _build3d.divide_3d if config.dim == 3 else _divide
-    state = cast_floats(divide(config, state, angle), dt_float)
+    state = cast_floats(_divide(config, state, direction), dt_float)
     stages["divided"] = _snapshot(state)
     state = ramped(state, float(state.time) + t_grow2, "growth after division")
     state = state.replace(bond_rest=jnp.full_like(state.bond_rest, config.bond_rest))

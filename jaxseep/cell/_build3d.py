@@ -21,7 +21,7 @@ from jaxseep.cell._detect3d import seepage_test_3d
 from jaxseep.cell._mesh import icosphere, icosphere_subdivisions
 from jaxseep.dem import CYTOPLASM, MEMBRANE, make_state
 
-__all__ = ["membrane_mesh", "division_radius", "initial_state_3d", "divide_3d", "initial_spacing_3d",
+__all__ = ["membrane_mesh", "division_radius", "initial_state_3d", "initial_spacing_3d",
            "measure_3d", "state_like_3d"]
 
 
@@ -87,30 +87,6 @@ def initial_state_3d(config: CellConfig, seed: int):
 def division_radius(config: CellConfig) -> float:
     """Radius [µm] at which a cytoplasm particle has twice its initial volume."""
     return config.r_cytoplasm0 * 2.0 ** (1.0 / 3.0)
-
-
-def divide_3d(config: CellConfig, state, direction):
-    """Every grown cytoplasm particle splits into two of half its volume (radius ``r0``),
-    placed at ``±r0/2`` along its division direction; the daughters are the preallocated
-    slots."""
-    nm, nc = config.n_membrane, config.n_cytoplasm
-    r0 = config.r_cytoplasm0
-    pos = np.stack([np.array(p) for p in state.pos], axis=1)
-    par = slice(nm, nm + nc)
-    dau = slice(nm + nc, nm + 2 * nc)
-    parent = pos[par].copy()
-    pos[par] = parent + 0.5 * r0 * direction
-    pos[dau] = parent - 0.5 * r0 * direction
-    radius = np.array(state.radius)
-    radius[nm:] = r0
-    target = np.array(state.radius_target)
-    target[nm:] = config.rp
-    alive = np.array(state.alive)
-    alive[dau] = True
-    zeros = tuple(jnp.zeros_like(p) for p in state.pos)
-    return state.replace(pos=tuple(jnp.asarray(pos[:, a]) for a in range(3)),
-                         radius=jnp.asarray(radius), radius_target=jnp.asarray(target),
-                         alive=jnp.asarray(alive), vel=zeros, force=zeros)
 
 
 def measure_3d(config: CellConfig, state) -> dict:

@@ -6,7 +6,6 @@ particles); the full-size default cells are checked as shipped (package data).""
 
 import dataclasses
 import math
-import os
 
 import jax
 import numpy as np
@@ -18,9 +17,8 @@ from jaxseep.cell import cache_name, data_dir
 
 
 @pytest.fixture(scope="module")
-def small_cell(tmp_path_factory):
-    os.environ["JAXSEEP_CACHE"] = str(tmp_path_factory.getbasetemp() / "jaxseep-cache")
-    return load_cell(0, CellConfig.small())
+def small_cell():
+    return initialise_cell(0, CellConfig.small())
 
 
 def leaves_equal(a, b):
@@ -75,6 +73,19 @@ def test_regenerates_bit_for_bit(small_cell):
     other = initialise_cell(1, CellConfig.small(growth_time=30.0, relax_time=5.0,
                                                 settle_time=5.0))
     assert not np.array_equal(np.asarray(other.state.pos[0]), np.asarray(small_cell.state.pos[0]))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_shipped_reduced_cells_are_current_and_sealed(seed):
+    """The reduced cells of the tests ship with the package (so that the suite does not grow
+    them on every machine); a recipe change that renames them must ship them again."""
+    config = CellConfig.small()
+    assert (data_dir() / cache_name(config, seed)).exists(), \
+        "package data is stale: copy the cache entry of load_cell(seed, CellConfig.small())"
+    cell = load_cell(seed, config)
+    assert cell.n_cytoplasm == 2 * config.n_cytoplasm and cell.leaked == 0
+    assert not bool(seepage_test(cell.state, config.n_membrane).seeped)
+    assert cell.min_bond_force > 0
 
 
 def test_config_validation():

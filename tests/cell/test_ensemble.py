@@ -1,5 +1,6 @@
 """The derivative of the seed-mean ε* with a 95% interval over the seeds: shared-seed central
-differences and SPSA of the exact ε*, from the API and the CLI."""
+differences and SPSA of the exact ε*, from the API and the CLI. (The proxy and hybrid
+estimators are tested in test_proxies.py, beside the differentiated program they share.)"""
 
 import json
 import math
@@ -42,28 +43,6 @@ def test_spsa_with_one_parameter_and_direction_is_central_differences(cells, fd)
                               n_directions=1, **KW)
     np.testing.assert_allclose(sp.per_seed["kmp"], fd.per_seed["kmp"], rtol=1e-12)
     assert sp.plain_runs == fd.plain_runs
-
-
-@pytest.mark.slow  # the differentiated proxy's compilation
-def test_the_proxy_estimator_is_the_mean_of_each_seeds_proxy_derivative(cells):
-    pr = jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="proxy", **KW)
-    g = jc.eps_proxy_grad(jc.proxy_setup(cells[1], RATIO, **KW), ("kmp",), window=2)
-    assert pr.per_seed["kmp"][1] == pytest.approx(g.d_eps_proxy["kmp"], rel=1e-12)
-    assert pr.d_eps_star_mean["kmp"] == pytest.approx(np.mean(pr.per_seed["kmp"]))
-    assert pr.grad_runs == 2 and pr.plain_runs == 2 * 2  # the point, the window's plain run
-    assert pr.as_dict()["ensemble_grad_differentiated_runs"] == 2
-
-
-def test_hybrid_differences_the_first_seeds_and_corrects_with_the_proxy(cells, fd):
-    members = [cells[0], cells[1], cells[0]]
-    hy = jc.ensemble_gradient(members, RATIO, ("kmp",), estimator="hybrid", n_fd=3,
-                              rel_step=0.1, **KW)
-    y = fd.per_seed["kmp"] + fd.per_seed["kmp"][:1]
-    np.testing.assert_allclose(hy.per_seed["kmp"], y, rtol=1e-12)
-    # K = N: the control variate's correction vanishes and the estimate is the plain mean
-    assert hy.d_eps_star_mean["kmp"] == pytest.approx(np.mean(y), rel=1e-12)
-    assert hy.plain_runs == 3 + 3 * 2 + 3 and hy.grad_runs == 3
-    assert -1.0 <= hy.correlation["kmp"] <= 1.0
 
 
 def test_hybrid_ci95_is_the_control_variate_estimate_and_variance():

@@ -218,3 +218,39 @@ def test_an_overflowing_windowed_gradient_reruns_a_bounded_number_of_times(setup
     g = P.eps_proxy_grad(small, window=2)
     assert any(overflows) and sum(overflows) <= 3  # each table grows at most once
     assert g.eps_proxy == fwd.eps_proxy and g.d_eps_proxy == fwd.d_eps_proxy
+
+
+# --- the proxy and hybrid estimators of the seed-mean derivative (jaxseep.cell.ensemble_gradient),
+# here because they run the differentiated program of `fwd`
+
+WRT = ("kmp", "kmm", "rm")  # eps_proxy_grad's default: the program `fwd` compiled
+
+
+@pytest.fixture(scope="module")
+def cell1():
+    return load_cell(1, CellConfig.small())
+
+
+def test_the_proxy_estimator_is_the_mean_of_each_seeds_proxy_derivative(cell, cell1, fwd):
+    pr = P.ensemble_gradient([cell, cell1], RATIO, WRT, estimator="proxy", **KW)
+    for name in WRT:
+        assert pr.per_seed[name][0] == pytest.approx(fwd.d_eps_proxy[name], rel=1e-12)
+        assert pr.d_eps_star_mean[name] == pytest.approx(np.mean(pr.per_seed[name]))
+    assert pr.per_seed["kmp"][1] != pr.per_seed["kmp"][0]  # the second seed's own run
+    assert pr.grad_runs == 2 and pr.plain_runs == 2 * 2  # the point, the window's plain run
+    assert pr.as_dict()["ensemble_grad_differentiated_runs"] == 2
+
+
+def test_hybrid_differences_the_first_seeds_and_corrects_with_the_proxy(cell, cell1):
+    members = [cell, cell1, cell]
+    hy = P.ensemble_gradient(members, RATIO, WRT, estimator="hybrid", n_fd=3, rel_step=0.1, **KW)
+    kmp, h = hy.values["kmp"], hy.steps["kmp"]
+    hi = P.compress(cell1, RATIO, theta={"kmp": kmp + h}, **KW).eps_star
+    lo = P.compress(cell1, RATIO, theta={"kmp": kmp - h}, **KW).eps_star
+    assert hy.per_seed["kmp"][1] == pytest.approx((hi - lo) / (2 * h), rel=1e-12)
+    assert hy.per_seed["kmp"][2] == hy.per_seed["kmp"][0]  # the same packing twice
+    # K = N: the control variate's correction vanishes and the estimate is the plain mean
+    for name in WRT:
+        assert hy.d_eps_star_mean[name] == pytest.approx(np.mean(hy.per_seed[name]), rel=1e-12)
+        assert -1.0 <= hy.correlation[name] <= 1.0
+    assert hy.plain_runs == 3 + 3 * 2 * len(WRT) + 3 and hy.grad_runs == 3
