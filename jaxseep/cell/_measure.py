@@ -54,8 +54,10 @@ def measure(config: CellConfig, state) -> dict:
 
 
 def _contact_forces(cell_or_state, params, config, law):
-    """Every touching pair ``(i, j)`` of alive particles and its contact force [nN] on ``j``
-    (a vector along ``x_j - x_i``, laws (15)/(17)), in any dimension (numpy)."""
+    """``(i, j, f, u, ptype, n)``: the pairs ``(i, j)`` of alive particles within reach, the
+    magnitude ``f`` [nN] of their contact force (laws (15)/(17); 0 for a pair that does not
+    touch), the unit vectors ``u`` from ``i`` to ``j`` (the direction of the force on ``j``), in
+    any dimension (numpy)."""
     from scipy.spatial import cKDTree
 
     state = getattr(cell_or_state, "state", cell_or_state)
@@ -77,7 +79,7 @@ def _contact_forces(cell_or_state, params, config, law):
                  np.where(kind == 0, float(params.k_membrane), float(params.k_cytoplasm)))
     reff = r[i] * r[j] / (r[i] + r[j])
     f = np.asarray(law.force(k, reff, np.maximum(overlap, 0.0)))
-    return i, j, f[:, None] * d / np.where(dist > 0, dist, 1.0)[:, None], t, len(r)
+    return i, j, f, d / np.where(dist > 0, dist, 1.0)[:, None], t, len(r)
 
 
 def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None, law=None):
@@ -86,11 +88,10 @@ def contact_load(cell_or_state, params=None, config: Optional[CellConfig] = None
     ("net contact force on each particle", darker for higher forces). At equilibrium the vector
     sum is about zero, so the load carried, not the resultant, is what shows the stress
     pattern."""
-    i, j, f, _, n = _contact_forces(cell_or_state, params, config, law)
-    size = np.sqrt(np.sum(f * f, axis=1))
+    i, j, f, _, _, n = _contact_forces(cell_or_state, params, config, law)
     load = np.zeros(n)
-    np.add.at(load, i, size)
-    np.add.at(load, j, size)
+    np.add.at(load, i, f)
+    np.add.at(load, j, f)
     return load
 
 
@@ -105,14 +106,14 @@ def pore_load(cell_or_state, params=None, config: Optional[CellConfig] = None, l
     (``jaxseep.analytic.max_seepage``, ``pore=2`` or ``pore=3``)."""
     if int(min_contacts) != min_contacts or min_contacts < 1:
         raise ValueError(f"min_contacts: a positive whole number of contacts, got {min_contacts!r}")
-    i, j, f, t, n = _contact_forces(cell_or_state, params, config, law)
-    res = np.zeros((n, f.shape[1]))
+    i, j, f, u, t, n = _contact_forces(cell_or_state, params, config, law)
+    force = f[:, None] * u  # on j; on i it is the opposite
+    res = np.zeros((n, u.shape[1]))
     count = np.zeros(n, int)
-    touching = np.sum(f * f, axis=1) > 0
-    mc = (t[i] == MEMBRANE) & (t[j] == CYTOPLASM) & touching  # membrane i pushes j along +d
-    cm = (t[i] == CYTOPLASM) & (t[j] == MEMBRANE) & touching
-    np.add.at(res, j[mc], f[mc])
-    np.add.at(res, i[cm], -f[cm])
+    mc = (t[i] == MEMBRANE) & (t[j] == CYTOPLASM) & (f > 0)
+    cm = (t[i] == CYTOPLASM) & (t[j] == MEMBRANE) & (f > 0)
+    np.add.at(res, j[mc], force[mc])
+    np.add.at(res, i[cm], -force[cm])
     np.add.at(count, j[mc], 1)
     np.add.at(count, i[cm], 1)
     return np.where(count >= min_contacts, np.sqrt(np.sum(res * res, axis=1)), 0.0)
