@@ -93,20 +93,25 @@ def run(cell_name, seeds, ratios, relax_time, lever):
             print(json.dumps(row), flush=True)
 
 
-def _theory(ratios, config):
+def max_force(config, ratios, pore):
+    """The theory's max seepage force [nN] at each kmp/kmm of ``ratios`` for the cell's
+    stiffnesses and radii (``jaxseep.analytic.max_seepage``, ``pore=2``: the 2D gap,
+    ``pore=3``: a triangle)."""
     import jax
+    import jax.numpy as jnp
 
     jax.config.update("jax_enable_x64", True)
     from jaxseep.analytic import Params, max_seepage
 
-    out = []
-    for r in ratios:
-        p = Params(kmp=r * config.kmm, kmm=config.kmm, rm=config.rm, rp=config.rp)
-        f2 = float(max_seepage(p, config.law, pore=2).force)
-        f3 = float(max_seepage(p, config.law, pore=3).force)
-        out.append({"kmp_ratio": r, "f_seep_max_gap_2d_nN": f2, "f_seep_max_pore3_nN": f3,
-                    "ratio_pore3_to_gap": f3 / f2})
-    return out
+    r = jnp.asarray(ratios, float)
+    p = Params(kmp=r * config.kmm, kmm=config.kmm, rm=config.rm, rp=config.rp)
+    return np.asarray(max_seepage(p, config.law, pore=pore).force)
+
+
+def _theory(ratios, config):
+    f2, f3 = (max_force(config, ratios, k) for k in (2, 3))
+    return [{"kmp_ratio": r, "f_seep_max_gap_2d_nN": float(a), "f_seep_max_pore3_nN": float(b),
+             "ratio_pore3_to_gap": float(b / a)} for r, a, b in zip(ratios, f2, f3)]
 
 
 def assemble(cell_name):

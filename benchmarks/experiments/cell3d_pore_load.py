@@ -27,19 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.experiments.cell3d_eps_star import max_force as _fmax
+
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 RATIOS = [0.0445, 0.05, 0.0593, 0.0762]
 RELAX = {2: 30.0, 3: 10.0}  # the relaxations of the two eps* tables
-
-
-def _fmax(config, ratios, pore):
-    import jax.numpy as jnp
-
-    from jaxseep.analytic import Params, max_seepage
-
-    r = jnp.asarray(ratios, float)
-    p = Params(kmp=r * config.kmm, kmm=config.kmm, rm=config.rm, rp=config.rp)
-    return np.asarray(max_seepage(p, config.law, pore=pore).force)
 
 
 def _threshold(config, load, pore):
