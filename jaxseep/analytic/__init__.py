@@ -15,6 +15,7 @@ from jaxseep.analytic._curve import (
 )
 from jaxseep.analytic._energy import energy_difference, force_difference, seepage_energy
 from jaxseep.analytic._equilibrium import Pore, get_pore
+from jaxseep.analytic._mesh_pore import MeshPoreSeepage, max_seepage_mesh_pore
 from jaxseep.analytic._params import Params, check_law, check_params
 from jaxseep.analytic._pretension import (PretensionedSeepage, PretensionParams,
                                           check_pretension_params, max_seepage_pretensioned,
@@ -75,4 +76,6 @@ __all__ = [
     "passes_untouched",
     "tension_from_spacing",
     "check_pretension_params",
+    "MeshPoreSeepage",
+    "max_seepage_mesh_pore",
 ]
