@@ -3,14 +3,14 @@
 A probe of radius ``rp`` is pushed with a force ``F`` along the normal through the centroid of
 one triangle of a flat triangular mesh of membrane particles (radius ``rm``, edge spacing ``s``
 at rest). Every mesh edge is a tensile spring of law (5) with rest length ``L0`` (tension only,
-as the cell's springs), pre-tensioned to ``T0`` at the spacing ``s = L0 + 2 T0/(kmm rm)`` (eq.
-(20), ``s = 2 X0``). Membrane particles that come closer than ``2 rm`` repel by the contact law
+as the cell's springs), pre-tensioned to ``T0`` at the spacing ``s = L0 + 2 T0/(kmm rm)`` (33)
+(``s = 2 X0`` of (20)). Membrane particles that come closer than ``2 rm`` repel by the contact law
 with stiffness ``kmm`` (the cell's ``k_membrane``). The *patch*:
 
 - ``"mesh"``: the triangle's three vertices (ring A, at ``s/sqrt(3)`` from the axis) and the
   three across its edges (ring B, at ``2 s/sqrt(3)``) move in the mesh plane; the vertices
   bonded to them (rings C and D) are held at their rest positions: the rest of the mesh under
-  tension (34);
+  tension;
 - ``"wide"``: ring C (``sqrt(7/3) s``, six vertices) moves too, the rings bonded to it are held
   (the boundary one ring further out, to measure the boundary's effect);
 - ``"triangle"``: the triangle alone, its three springs, each vertex pulled outwards by the
@@ -22,18 +22,18 @@ Every vertex is held along the normal (the rest of the membrane and the cytoplas
 carry the axial reaction, as in §4). The probe touches every patch particle within
 ``rm + rp``. The patch has the symmetry of the triangle (D3, the C3 rotations and three
 mirrors): the displacements are a combination of its invariant modes, one radial mode per ring
-A and B and two per ring C (35). In reduced units (lengths ``rm``, forces ``kmm rm^2``) the
+A and B and two per ring C (34). In reduced units (lengths ``rm``, forces ``kmm rm^2``) the
 elastic energy ``U(q, Y)`` of the springs and contacts is a function of those mode amplitudes
-``q`` and the probe height ``Y`` (36); the equilibrium at height ``Y`` is ``dU/dq = 0`` (37) and
-the push it holds ``F(Y) = -dU/dY`` (38). The maximum push is where
+``q`` and the probe height ``Y`` (35); the equilibrium at height ``Y`` is ``dU/dq = 0`` (36) and
+the push it holds ``F(Y) = -dU/dY`` (37). The maximum push is where
 
-    S(Y) = dF/dY = -(U_YY - U_Yq U_qq^-1 U_qY) = 0                                   (39)
+    S(Y) = dF/dY = -(U_YY - U_Yq U_qq^-1 U_qY) = 0                             (38), (39)
 
 along the branch. It is located by following the branch from first contact down to the mesh
-plane on a grid (continuation, a Newton solve of (37) per point), then by a safeguarded Newton
-iteration on (39) in the grid interval around the largest push. The derivatives of the
+plane on a grid (continuation, a Newton solve of (36) per point), then by a safeguarded Newton
+iteration on (38) in the grid interval around the largest push. The derivatives of the
 result with respect to the parameters come from the implicit function theorem applied to the
-system (37), (39), never from the iterations.
+system (36), (38), i.e. (39), never from the iterations.
 """
 
 from __future__ import annotations
@@ -58,15 +58,15 @@ __all__ = ["MeshPoreSeepage", "max_seepage_mesh_pore", "check_mesh_pore_params",
 MESH_PATCHES = ("mesh", "wide", "triangle")
 
 _GRID = 96  # points of the branch followed from first contact to the mesh plane
-_NEWTON = 8  # Newton steps of (37) per grid point (warm started from the previous one)
-_POLISH = 60  # iterations of the safeguarded Newton iteration on (39)
+_NEWTON = 8  # Newton steps of (36) per grid point (warm started from the previous one)
+_POLISH = 60  # iterations of the safeguarded Newton iteration on (38)
 
 
 class MeshPoreSeepage(NamedTuple):
     """The configuration of maximum seepage force through a mesh triangle, input units.
 
     Attributes:
-        force: max push ``F`` [force] the triangle holds, (38)–(39); 0 where the probe passes.
+        force: max push ``F`` [force] the triangle holds, (37)–(39); 0 where the probe passes.
         y: probe height above the mesh plane at the maximum [length].
         a_inner: outward radial displacement of each triangle vertex (ring A) [length].
         a_outer: outward radial displacement of each vertex across an edge (ring B) [length]
@@ -75,7 +75,7 @@ class MeshPoreSeepage(NamedTuple):
         f_outer: contact force between the probe and one ring-B vertex [force].
         f_ring: contact force between the probe and one ring-C vertex [force].
         contacts: number of membrane particles the probe touches at the maximum.
-        spacing: the mesh's edge spacing at rest ``s = L0 + 2 T0/(kmm rm)`` [length], (20).
+        spacing: the mesh's edge spacing at rest ``s = L0 + 2 T0/(kmm rm)`` [length], (33).
         passes: the probe passes the triangle untouched, ``rp <= s/sqrt(3) - rm`` (40).
         converged: ``True`` where the solve converged on valid parameters to a smooth maximum.
     """
@@ -214,7 +214,7 @@ def _distance(a, b):
 
 
 def _energy(law: PowerLaw, patch: _Patch, q, y, theta):
-    """Elastic energy (36) of springs, membrane contacts and probe contacts, minus the work
+    """Elastic energy (35) of springs, membrane contacts and probe contacts, minus the work
     of the constant pull of the ``"triangle"`` patch; reduced units."""
     k, r, sigma, l0 = theta
     pos = _positions(patch, q, sigma)
@@ -233,17 +233,17 @@ def _energy(law: PowerLaw, patch: _Patch, q, y, theta):
 
 
 def _push(law, patch, q, y, theta):
-    """(38): ``F = -dU/dY``, the push the patch holds at height ``y``."""
+    """(37): ``F = -dU/dY``, the push the patch holds at height ``y``."""
     return -jax.grad(lambda yy: _energy(law, patch, q, yy, theta))(y)
 
 
 def _equilibrium_residual(law, patch, q, y, theta):
-    """(37): ``dU/dq``."""
+    """(36): ``dU/dq``."""
     return jax.grad(lambda qq: _energy(law, patch, qq, y, theta))(q)
 
 
 def _stationarity(law, patch, q, y, theta):
-    """(39): ``S = dF/dY`` along the branch, ``-(U_YY - U_Yq U_qq^-1 U_qY)``."""
+    """(38): ``S = dF/dY`` along the branch, ``-(U_YY - U_Yq U_qq^-1 U_qY)``."""
     z = jnp.concatenate([q, y[None]])
     h = jax.hessian(lambda zz: _energy(law, patch, zz[:-1], zz[-1], theta))(z)
     hqq, hqy, hyy = h[:-1, :-1], h[:-1, -1], h[-1, -1]
@@ -336,7 +336,7 @@ def _solve(law: PowerLaw, patch: _Patch, theta):
 
 @functools.lru_cache(maxsize=None)
 def _implicit_solve(law: PowerLaw, name: str):
-    """The solve of one entry with the implicit-function derivative of (37), (39)."""
+    """The solve of one entry with the implicit-function derivative of (36), (38)."""
     patch = _patch(name)
 
     def system(z, theta):
@@ -449,12 +449,12 @@ def max_seepage_mesh_pore(params: PretensionParams, law="linear", *,
     three across its edges and the ring beyond; the mesh is a flat triangular lattice of
     membrane particles (radius ``rm``) whose edges are springs of law (5) with rest length
     ``rest_length`` and pre-tension ``tension``, at the spacing ``s = rest_length + 2
-    tension/(kmm rm)`` (20). ``patch`` (static): ``"mesh"`` (rings A and B move, the vertices
+    tension/(kmm rm)`` (33). ``patch`` (static): ``"mesh"`` (rings A and B move, the vertices
     bonded to them are held: the default), ``"wide"`` (ring C moves too) or ``"triangle"`` (the
     triangle alone, held open by a constant pull: the 3D ring of §4 of radius ``s/sqrt(3)``;
     ``max_seepage(pore=3)`` at ``rest_length = 2 rm``, ``tension = 0``). The maximum of the push
-    ``F(Y)`` (38) along the equilibrium branch (37) is the root of (39), located by following the
-    branch on a grid and a safeguarded Newton iteration.
+    ``F(Y)`` (37) along the equilibrium branch (36) is the root of (38) (the system (39)),
+    located by following the branch on a grid and a safeguarded Newton iteration.
 
     Args:
         params: :class:`PretensionParams` (kmp, kmm [nN/µm^2], rm, rp, rest_length [µm],
@@ -468,7 +468,7 @@ def max_seepage_mesh_pore(params: PretensionParams, law="linear", *,
         :class:`MeshPoreSeepage`, each field of the broadcast shape of ``params`` [nN, µm].
 
     Works under ``jit``, ``vmap`` and ``grad`` with respect to all six fields; derivatives come
-    from the implicit function theorem applied to (37) and (39). Invalid concrete inputs raise
+    from the implicit function theorem applied to (39). Invalid concrete inputs raise
     ``ValueError`` naming the field before any work (a mesh with ``s < 2 rm`` or a negative
     tension included); inside ``jit`` they, and solves that do not reach a smooth, stable
     maximum, give ``converged=False``, NaN values and NaN derivatives.
