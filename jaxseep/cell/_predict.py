@@ -32,8 +32,9 @@ from jaxseep import analytic
 from jaxseep.cell._gap_margin import gap_margin
 from jaxseep.contact import LINEAR, PowerLaw
 
-__all__ = ["RestState", "PredictedSeepage", "rest_state", "rest_from_start", "push_growth",
-           "free_until", "predict", "predict_eps_star", "kmp_for_eps_star", "DESIGN_PARAMS"]
+__all__ = ["RestState", "PredictedSeepage", "rest_state", "rest_from_start", "rest_key",
+           "save_rest", "load_rest", "push_growth", "free_until", "predict", "predict_eps_star",
+           "kmp_for_eps_star", "DESIGN_PARAMS"]
 
 #: The design parameters the predictor is differentiable in (keywords of :func:`predict`).
 DESIGN_PARAMS = ("kmp", "kmm", "rm", "rp", "rest_length")
@@ -166,10 +167,18 @@ def rest_from_start(start) -> RestState:
                      law=scene.law)
 
 
-def rest_state(cell, kmp_ratio: Optional[float] = None, **options) -> RestState:
+def rest_state(cell, kmp_ratio: Optional[float] = None, *, cache: bool = True,
+               **options) -> RestState:
     """One relaxation of ``cell`` at ``kmp/kmm = kmp_ratio`` (the recipe's if None), plate at
     rest on its top (:func:`jaxseep.cell.compression_start` with ``options``, e.g.
     ``relax_time``), read as a :class:`RestState` (:func:`rest_from_start`). No compression.
+
+    The relaxation is deterministic in the cell's state, the ratio and the protocol, so its
+    rest state is stored under a key of all three (:func:`rest_key`): looked up in the package
+    data (the shipped seeds' rests at the default protocol and kmp/kmm 0.0762), then in the
+    on-disk cache (``$JAXSEEP_CACHE/rests``), else computed and written there (``cache=False``:
+    always computed, nothing written). A cache entry that cannot be read is moved aside
+    (``*.corrupt``) with a :class:`UserWarning` and recomputed.
     ``ValueError`` naming the argument for a cell that is not a 2D cell or that leaks at
     rest."""
     from jaxseep.cell._build import Cell
@@ -182,12 +191,107 @@ def rest_state(cell, kmp_ratio: Optional[float] = None, **options) -> RestState:
                          f"{cell.config.dim}")
     if kmp_ratio is not None:
         _check_positive("kmp_ratio", kmp_ratio)
+    key = rest_key(cell, kmp_ratio, **options) if cache else None
+    if key is not None:
+        found = _stored_rest(key)
+        if found is not None:
+            return found
     try:
-        return rest_from_start(compression_start(cell, kmp_ratio, **options))
+        rest = rest_from_start(compression_start(cell, kmp_ratio, **options))
     except ValueError as err:
         if str(err).startswith("start:"):
             raise ValueError("cell:" + str(err)[len("start:"):]) from None
         raise
+    if key is not None:
+        try:
+            save_rest(_rest_folder() / _rest_name(key), rest, key)
+        except OSError:
+            pass  # a read-only home: the rest state is still returned
+    return rest
+
+
+def rest_key(cell, kmp_ratio: Optional[float] = None, **options) -> str:
+    """The SHA-256 (hex) that names the rest state of ``cell`` at ``kmp_ratio`` under the
+    protocol of ``options``: the cell's recipe digest and seed, every array of its state (its
+    bytes and dtype), the ratio, the resolved :class:`jaxseep.cell.Protocol` and any ``theta``."""
+    import hashlib
+
+    from jaxseep.cell._compress import resolve_protocol
+    from jaxseep.dem.io import flatten_tree
+
+    h = hashlib.sha256()
+    options = dict(options)
+    theta = options.pop("theta", None)
+    protocol = resolve_protocol(options.pop("protocol", None), **options)
+    theta = sorted((k, float(v)) for k, v in (theta or {}).items())
+    ratio = "recipe" if kmp_ratio is None else repr(float(kmp_ratio))
+    h.update(f"rest/1|{cell.config.digest()}|{int(cell.seed)}|{ratio}|{protocol!r}|{theta!r}"
+             .encode())
+    for name, arr in sorted(flatten_tree("state", cell.state).items()):
+        a = np.ascontiguousarray(arr)
+        h.update(f"|{name}:{a.dtype}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+_REST_FIELDS = ("push", "touching", "rp", "rm", "rest_length", "tension", "pole_distance",
+                "ring_tension", "perimeter", "height", "diameter", "kmp", "kmm")
+
+
+def _rest_name(key: str) -> str:
+    return f"rest-{key[:24]}.npz"
+
+
+def _rest_folder():
+    from jaxseep.cell._store import cache_dir
+
+    return cache_dir() / "rests"
+
+
+def save_rest(path, rest: RestState, key: str):
+    """Write ``rest`` to ``path`` (atomically, in the verified container of
+    :func:`jaxseep.dem.io.save_npz`) under its :func:`rest_key`."""
+    from pathlib import Path
+
+    from jaxseep.dem.io import save_npz
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {f: np.asarray(getattr(rest, f)) for f in _REST_FIELDS}
+    return save_npz(path, "rest", {"key": key, "law": float(rest.law.n)}, arrays)
+
+
+def load_rest(path, key: Optional[str] = None) -> RestState:
+    """Read a rest state written by :func:`save_rest`; ``key``, if given, must be the file's
+    (else :class:`jaxseep.dem.io.CheckpointError`)."""
+    from jaxseep.dem.io import load_npz
+
+    meta, arrays = load_npz(path, "rest", None if key is None else {"key": key})
+    return RestState(**{f: jnp.asarray(arrays[f]) for f in _REST_FIELDS},
+                     law=PowerLaw(float(meta["law"])))
+
+
+def _stored_rest(key: str) -> Optional[RestState]:
+    import os
+    import warnings
+
+    from jaxseep.cell._store import data_dir
+    from jaxseep.dem.io import CheckpointError
+
+    name = _rest_name(key)
+    shipped = data_dir() / name
+    if shipped.exists():
+        return load_rest(shipped, key)
+    cached = _rest_folder() / name
+    if cached.exists():
+        try:
+            return load_rest(cached, key)
+        except CheckpointError as err:
+            aside = cached.with_name(f"{cached.name}.{os.getpid()}.corrupt")
+            os.replace(cached, aside)
+            warnings.warn(f"{err}; moved it aside to {aside} and relaxing the cell again",
+                          UserWarning, stacklevel=3)
+    return None
 
 
 # ---------------------------------------------------------------------------------------------

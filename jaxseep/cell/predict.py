@@ -3,8 +3,10 @@
 a target ε*."""
 
 from jaxseep.cell._predict import (DESIGN_PARAMS, PredictedSeepage, RestState, free_until,
-                                   kmp_for_eps_star, predict, predict_eps_star, push_growth,
-                                   rest_from_start, rest_state)
+                                   kmp_for_eps_star, load_rest, predict, predict_eps_star,
+                                   push_growth, rest_from_start, rest_key, rest_state,
+                                   save_rest)
 
-__all__ = ["RestState", "PredictedSeepage", "rest_state", "rest_from_start", "push_growth",
-           "free_until", "predict", "predict_eps_star", "kmp_for_eps_star", "DESIGN_PARAMS"]
+__all__ = ["RestState", "PredictedSeepage", "rest_state", "rest_from_start", "rest_key",
+           "save_rest", "load_rest", "push_growth", "free_until", "predict", "predict_eps_star",
+           "kmp_for_eps_star", "DESIGN_PARAMS"]

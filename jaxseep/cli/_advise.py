@@ -119,6 +119,8 @@ def _advise(args) -> int:
         from jaxseep.cli._advise_cell import advise_cell
 
         return advise_cell(args, LEVERS, _lever_line)
+    if getattr(args, "no_cache", False):
+        raise ValueError("--no-cache: with --cell SEED only (the rest state of a cell)")
     for name in ("kmp", "kmm", "rm", "rp"):
         if getattr(args, name) is None:
             raise ValueError(f"--{name}: required (or give --cell SEED --target-eps E)")
@@ -190,4 +192,7 @@ def register(subparsers) -> None:
                    help="with --cell: the kmp (and kmm, rm) whose predicted ε* is E")
     a.add_argument("--rest-ratio", type=positive_float("rest-ratio"), default=0.0762,
                    help="with --cell: kmp/kmm of the one relaxation (default 0.0762)")
+    a.add_argument("--no-cache", action="store_true",
+                   help="with --cell: relax the cell again (read and write no stored rest "
+                   "state; the shipped seeds' rests at 0.0762 are otherwise read)")
     a.set_defaults(func=_advise)

@@ -53,7 +53,7 @@ def advise_cell(args, levers, lever_line) -> int:
 
     config = CellConfig()
     cell = load_cell(args.cell, config)
-    rest = rest_state(cell, args.rest_ratio)
+    rest = rest_state(cell, args.rest_ratio, cache=not args.no_cache)
     design = rest.design()
     kmm = design["kmm"]
     ratios = sorted(float(r) for r in PAPER_TABLE)

@@ -234,8 +234,92 @@ def test_rest_state_of_a_relaxed_cell_is_its_compression_start_read_once():
     assert float(rest.diameter) == float(c.diameter)
     assert float(rest.kmp) == pytest.approx(0.0762 * config.kmm, rel=1e-12)
     # rest_state is that relaxation, read
-    again = P.rest_state(c, 0.0762)
+    again = P.rest_state(c, 0.0762, cache=False)
     np.testing.assert_array_equal(np.asarray(again.push), np.asarray(rest.push))
     out = P.predict(rest, 0.0762)
     assert bool(out.converged) and (bool(out.at_rest) or 0 < float(out.eps_star) < 1
                                     or bool(out.sealed))
+
+
+def _same_rest(a, b, rtol=0.0):
+    for f in ("push", "rp", "rm", "rest_length", "tension", "pole_distance", "ring_tension",
+              "perimeter", "height", "diameter", "kmp", "kmm"):
+        np.testing.assert_allclose(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)),
+                                   rtol=rtol, atol=0.0, err_msg=f)
+    np.testing.assert_array_equal(np.asarray(a.touching), np.asarray(b.touching))
+    assert a.law == b.law
+
+
+@pytest.mark.parametrize("law", [LINEAR, HERTZ], ids=["linear", "hertz"])
+def test_a_stored_rest_state_reads_back_whole_and_refuses_another_key_or_damage(tmp_path, law):
+    from jaxseep.dem.io import CheckpointError
+
+    rest = _rest([0.0150, 0.0137, 0.0, 0.0080], [0.5, 9.0, 8.0, 12.0], law=law)
+    path = P.save_rest(tmp_path / "rest.npz", rest, "k1")
+    back = P.load_rest(path, "k1")
+    _same_rest(back, rest)
+    assert float(P.predict_eps_star(back, 0.0667)) == float(P.predict_eps_star(rest, 0.0667))
+    with pytest.raises(CheckpointError, match="key"):
+        P.load_rest(path, "k2")
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])  # a write cut short
+    with pytest.raises(CheckpointError):
+        P.load_rest(path, "k1")
+
+
+def test_the_rest_key_names_the_cell_state_the_ratio_and_the_protocol():
+    import dataclasses
+
+    c = cell.load_cell(0, cell.CellConfig.small())
+    key = P.rest_key(c, 0.0762)
+    assert key == P.rest_key(c, 0.0762) == P.rest_key(c, 0.0762, protocol=cell.Protocol())
+    assert key != P.rest_key(c, 0.0593)
+    assert key != P.rest_key(c, 0.0762, relax_time=5.0)
+    assert key != P.rest_key(c, 0.0762, theta={"k_cytoplasm": 0.3})
+    assert key != P.rest_key(cell.load_cell(1, cell.CellConfig.small()), 0.0762)
+    pos = list(c.state.pos)
+    pos[0] = pos[0].at[0].add(1e-15)
+    moved = dataclasses.replace(c, state=c.state.replace(pos=tuple(pos)))
+    assert key != P.rest_key(moved, 0.0762)
+
+
+@pytest.mark.slow
+def test_rest_state_is_stored_once_and_read_back_without_a_relaxation(tmp_path, monkeypatch):
+    from jaxseep.cell import _compress
+
+    monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path))
+    c = cell.load_cell(0, cell.CellConfig.small())
+    first = P.rest_state(c, 0.0762)
+    stored = list((tmp_path / "rests").glob("rest-*.npz"))
+    assert len(stored) == 1
+    P.rest_state(c, 0.0593, cache=False)
+    assert len(list((tmp_path / "rests").glob("rest-*.npz"))) == 1  # cache=False writes nothing
+
+    def no_relaxation(*a, **k):
+        raise AssertionError("relaxed again")
+
+    monkeypatch.setattr(_compress, "compression_start", no_relaxation)
+    _same_rest(P.rest_state(c, 0.0762), first)
+    stored[0].write_bytes(b"not a rest state")  # a damaged entry is moved aside, recomputed
+    monkeypatch.undo()
+    monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path))
+    with pytest.warns(UserWarning, match="corrupt"):
+        again = P.rest_state(c, 0.0762)
+    _same_rest(again, first)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 7])
+def test_the_shipped_rest_states_are_the_relaxation_of_the_shipped_cells(seed):
+    # the package ships the default cells' rests at kmp/kmm 0.0762 (the advisor's default);
+    # a fresh relaxation reproduces them (to rounding: another CPU may round differently)
+    from jaxseep.cell import _predict
+
+    c = cell.load_cell(seed)
+    key = P.rest_key(c, 0.0762)
+    shipped = cell.store.data_dir() / _predict._rest_name(key)
+    assert shipped.exists(), shipped
+    fresh = P.rest_state(c, 0.0762, cache=False)
+    _same_rest(P.load_rest(shipped, key), fresh, rtol=1e-9)
+    for r in (0.0445, 0.0593, 0.0762):
+        assert float(P.predict_eps_star(P.load_rest(shipped, key), r)) == pytest.approx(
+            float(P.predict_eps_star(fresh, r)), abs=1e-9)
