@@ -81,7 +81,9 @@ class EnsembleGradient(Result):
       ensemble_estimators.json``); ``estimator``; ``plateau``: for ``fd`` with
       ``check_plateau``, name -> ``{"half_step": estimate, "ci95": ..., "agrees": bool}``;
       ``correlation``: for ``hybrid``, name -> the per-seed correlation of proxy and finite
-      differences (``ρ`` of the module docstring).
+      differences (``ρ`` of the module docstring); ``base_runs``: when this call ran the
+      compressions at the point itself (no ``base`` given), each seed's
+      :meth:`Compression.as_dict` there (else None).
     """
 
     estimator: str
@@ -97,6 +99,7 @@ class EnsembleGradient(Result):
     plateau: Optional[dict] = None
     grad_runs: int = 0
     correlation: Optional[Dict[str, float]] = None
+    base_runs: Optional[list] = None
 
     def as_dict(self) -> dict:
         """The ``--ensemble-grad`` part of ``jaxseep cell --json``."""
@@ -230,6 +233,7 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
 
     index = {id(c): i for i, c in enumerate(cells)}
     planned: Dict[tuple, Optional[float]] = {}
+    run_dicts: Dict[tuple, Optional[dict]] = {}
     plan: list = []
 
     def eps(cell, shifted):
@@ -261,13 +265,19 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
                 for c in cells:
                     eps(c, plus)
                     eps(c, minus)
-        planned.update(_run_plain(cells, plan, kmp_ratio, protocol, theta, workers, table,
-                                  progress, total))
+        eps_of, run_of = _run_plain(cells, plan, kmp_ratio, protocol, theta, workers, table,
+                                    progress, total)
+        planned.update(eps_of)
+        run_dicts.update(run_of)
         runs["n"] += len(plan)
 
     rng = np.random.default_rng(np.random.SeedSequence([20261217, int(rng_seed)]))
     signs = rng.choice([-1.0, 1.0], size=(n_directions, len(wrt)))
     run_plan()
+    base_runs = None
+    if base is None:
+        base_runs = [run_dicts.get((index[id(c)], ())) for c in cells]
+        base_runs = None if any(d is None for d in base_runs) else base_runs
     base = ([eps(c, None) for c in cells] if base is None else [r.eps_star for r in base])
 
     def proxy_derivatives():
@@ -345,7 +355,7 @@ def ensemble_gradient(cells: Sequence[Cell], kmp_ratio: Optional[float] = None,
     return EnsembleGradient(estimator=estimator, wrt=wrt, values=values, steps=steps,
                             d_eps_star_mean=mean, ci95=ci, per_seed=per_seed, n_used=used,
                             eps_star=base, plain_runs=runs["n"], plateau=plateau,
-                            grad_runs=runs["grad"], correlation=rho)
+                            grad_runs=runs["grad"], correlation=rho, base_runs=base_runs)
 
 
 def _plain_member(cell, key, kmp_ratio, protocol, theta):
@@ -359,31 +369,47 @@ def _plain_member(cell, key, kmp_ratio, protocol, theta):
             tuple(sorted({**theta, **shifted}.items())), proto)
 
 
+def _plain_run_member(member) -> dict:
+    """One plain compression: ``(config, seed, ratio, theta items, protocol items)`` -> its
+    ``ε*``, status, diameter and :meth:`Compression.as_dict` (module level: a worker process
+    runs it)."""
+    from jaxseep.cell._table_fit import _cell
+
+    config, seed, ratio, theta, protocol = member
+    r = run_compression(_cell(int(seed), config), None if ratio is None else float(ratio),
+                        resolve_protocol(None, **dict(protocol)), theta=dict(theta) or None)
+    return {"eps_star": r.eps_star, "status": r.status, "diameter": float(r.diameter),
+            "run": r.as_dict()}
+
+
 def _run_plain(cells, plan, kmp_ratio, protocol, theta, workers, table, progress, total):
-    """The ε* of every planned plain run ``(cell index, shifted items)``: in this process one
-    after another (``workers == 1`` and no ``table``), or as members of
+    """The ε* of every planned plain run ``(cell index, shifted items)`` and its
+    :meth:`Compression.as_dict` (None where a resumed table's line lacks it): in this process
+    one after another (``workers == 1`` and no ``table``), or as members of
     :func:`jaxseep.distribute.run_members` (the same numbers, bit for bit)."""
-    out = {}
+    out, runs = {}, {}
     if workers == 1 and table is None:
         for n, key in enumerate(plan):
             shifted = dict(key[1])
             r = run_compression(cells[key[0]], kmp_ratio, protocol,
                                 theta={**theta, **shifted} or None)
             out[key] = r.eps_star
+            runs[key] = r.as_dict()
             if progress is not None:
                 progress("ensemble gradient: compressions", n + 1, total)
-        return out
+        return out, runs
     from jaxseep import distribute
-    from jaxseep.cell._table_fit import _member_key, _table_member
+    from jaxseep.cell._table_fit import _member_key
 
     if any(c.seed is None for c in cells):
         raise ValueError("workers: fanned-out runs load their cell by seed; these cells have "
                          "none (give workers=1)")
     members = [_plain_member(cells[k[0]], k, kmp_ratio, protocol, theta) for k in plan]
     rows = distribute.run_members(
-        _table_member, members, workers=workers, table=table, key=_member_key,
+        _plain_run_member, members, workers=workers, table=table, key=_member_key,
         progress=None if progress is None else
         (lambda d, t: progress("ensemble gradient: compressions", d, total)))
     for key, row in zip(plan, rows):
         out[key] = row["eps_star"] if row["status"] == "seeped" else None
-    return out
+        runs[key] = row.get("run")
+    return out, runs

@@ -271,11 +271,18 @@ def _compress(args) -> int:
     bar = make_progress(args)
     results = []
     cells = []
+    # the runs at the point join the shifted ones on the workers when nothing but their
+    # JSON contract is asked of them (no observer, checkpoint, figure or trajectory)
+    fan_out = (bool(wrt) and args.estimator in ("fd", "spsa") and args.workers != 1
+               and file_cell is None and not observers and not args.checkpoint
+               and not args.out)
     try:
         for s in seeds:
             label = f"seed {s}: " if len(seeds) > 1 else ""
             cell = file_cell if file_cell is not None else _load(args, s, config, bar, label)
             cells.append(cell)
+            if fan_out:
+                continue
             res = compress(cell, args.kmp_ratio, protocol, observers=observers,
                            checkpoint=args.checkpoint, resume=args.resume,
                            trajectory=bool(args.xyz and args.out), theta=theta,
@@ -288,8 +295,10 @@ def _compress(args) -> int:
                                    theta=theta or None,
                                    rel_step=args.grad_step, check_plateau=args.plateau,
                                    n_fd=args.fd_seeds,
-                                   base=results, progress=bar, protocol=protocol,
-                                   workers=args.workers)
+                                   base=None if fan_out else results, progress=bar,
+                                   protocol=protocol, workers=args.workers)
+            if fan_out:
+                results = [_RunRecord(d) for d in eg.base_runs]
     finally:
         bar.close()
     wall = process_seconds()  # the wait: start-up, loading and compiling included
@@ -315,8 +324,16 @@ def _compress(args) -> int:
         out.update(_triangles(config, results))
     if theta:
         out["theta"] = theta
+    from jaxseep.cell.recipes import COMPRESSION_TERMS
+
+    terms = {k: getattr(config, k) for k in COMPRESSION_TERMS if getattr(config, k) is not None}
+    if terms:  # the recipe's load-bearing terms in force (docs/cell.md, "The load-bearing cell")
+        out["compression_terms"] = terms
+    out["recipe_name"] = getattr(args, "recipe", "default")
     if wrt:
         out.update(eg.as_dict())
+        # every compression of the call, those at the point included, wherever they ran
+        out["ensemble_grad_plain_runs"] = eg.plain_runs + (0 if fan_out else len(results))
     if args.diagnostics:  # the regime's summary, not its per-check records
         _regime_summaries(out, results)
     if getattr(args, "grad", False):  # the event-time proxy and its derivatives
@@ -408,6 +425,22 @@ def _triangle_of(config, index):
     from jaxseep.cell.detect import membrane_triangles
 
     return [int(v) for v in membrane_triangles(config.n_membrane)[index]]
+
+
+class _RunRecord:
+    """A compression run on a worker, as its JSON contract (:meth:`Compression.as_dict`): the
+    attributes the output reads, and ``as_dict``."""
+
+    def __init__(self, d: dict):
+        self._d = dict(d)
+        self.__dict__.update(d)
+
+    @property
+    def eps(self):
+        return [self._d["eps_end"]]
+
+    def as_dict(self) -> dict:
+        return dict(self._d)
 
 
 def _triangles(config, results) -> dict:

@@ -98,7 +98,7 @@ def test_the_cli_reports_the_mean_derivative_its_interval_and_cost(capsys, fd):
     assert code == 0
     assert out["d_eps_star_mean"]["kmp"] == pytest.approx(fd.d_eps_star_mean["kmp"], rel=1e-12)
     assert out["d_eps_star_mean_ci95"]["kmp"] == pytest.approx(list(fd.ci95["kmp"]), rel=1e-12)
-    assert out["ensemble_grad_plain_runs"] == 4  # the two base runs are the compressions
+    assert out["ensemble_grad_plain_runs"] == 6  # 2 at the point and 4 shifted
 
 
 def test_set_changes_a_parameter_for_the_same_packing_and_is_echoed(capsys, cells):
@@ -152,3 +152,24 @@ def test_fanned_out_ensemble_gradients_are_the_same_numbers_bit_for_bit(cells, f
     again = jc.ensemble_gradient(cells, RATIO, ("kmp",), estimator="fd", rel_step=0.1,
                                  workers=2, table=table, **KW)
     assert again.per_seed == fd.per_seed and table.read_text().splitlines() == lines
+
+
+@pytest.mark.slow
+def test_the_cli_fans_out_every_compression_and_prints_the_same_numbers(capsys):
+    """`--workers 2` runs the seeds' compressions at the point on the workers beside the
+    shifted ones (base_runs), and prints what `--workers 1` prints, bit for bit."""
+    argv = ["cell", "--small", "--seeds", "2", "--kmp-ratio", str(RATIO), "--plate-speed",
+            "0.25", "--ensemble-grad", "kmp", "--grad-step", "0.1", "--json", "--quiet"]
+    outs = []
+    for w in ("1", "2"):
+        assert main(argv + ["--workers", w]) == 0
+        outs.append(json.loads(capsys.readouterr().out))
+
+    def numbers(o):
+        runs = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in o["runs"]]
+        keep = {k: v for k, v in o.items()
+                if k not in ("runs", "provenance", "wall_time_s", "inputs", "outputs")}
+        return keep, runs
+
+    assert numbers(outs[0]) == numbers(outs[1])
+    assert outs[1]["ensemble_grad_plain_runs"] == 6  # 2 at the point + 4 shifted, all fanned

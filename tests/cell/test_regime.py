@@ -272,3 +272,23 @@ def test_the_paper_recipe_is_the_default_packing_with_the_measured_values():
     assert data["compression_terms"] == {k: v for k, v in rc.config.as_dict().items()
                                          if k in jc.recipes.COMPRESSION_TERMS and v is not None}
     assert data["diameter_range"][0] > 15.8 and data["diameter_range"][1] < 16.8  # 16.3 +- 0.5
+
+
+@pytest.mark.slow
+def test_the_cli_echoes_the_paper_recipes_values_in_force():
+    import contextlib
+    import io
+    import json
+
+    from jaxseep.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["cell", "--recipe", "paper", "--kmp-ratio", "0.0762", "--eps-max", "0.02",
+                   "--json", "--quiet"])
+    assert rc == 0
+    out = json.loads(buf.getvalue())
+    recipe = jc.recipe("paper")
+    assert out["recipe_name"] == "paper"
+    assert out["theta"] == recipe.theta_dict
+    assert out["compression_terms"] == {"cytoskeleton_k": recipe.config.cytoskeleton_k}
