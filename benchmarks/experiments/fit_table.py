@@ -3,12 +3,15 @@ parameters, ``k_cytoplasm`` and ``bond_rest`` (docs/cell.md, "Calibration to the
 table"), by :func:`jaxseep.cell.fit_table` on every core:
 
     python -m benchmarks.experiments.fit_table [--map-seeds 4] [--verify-seeds 8]
-        [--factors 0.5,1,2]
+        [--factors 0.5,1,2] [--recipe paper]
 
 Every run is appended to ``benchmarks/results/fit_table/runs.jsonl`` (a killed run resumes);
 writes ``benchmarks/results/fit_table.json`` (the map of the rms over the grid, the surrogate's
 minimum and path, the exact 8-seed means there against the paper, the runs it cost) and
 ``fit_table.png`` (the map; the fitted curve against the paper's and the default recipe's).
+``--recipe NAME``: another named recipe's packings and compression terms (its ``k_cytoplasm`` and
+``bond_rest`` factors count from the packing's values); its runs and results go to
+``fit_table_NAME/`` and ``fit_table_NAME.json``/``.png``.
 """
 
 from __future__ import annotations
@@ -68,6 +71,7 @@ def main(argv=None):
     ap.add_argument("--factors", default="k_cytoplasm=0.85,1,1.15;bond_rest=0.5,1,2",
                     help="NAME=F,F,F;NAME=F,F,F (the grid of each parameter, times its value)")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--recipe", default="default")
     args = ap.parse_args(argv)
 
     import jax
@@ -78,7 +82,9 @@ def main(argv=None):
     from benchmarks._common import log, results_dir, write_json
     from jaxseep import cell as jc
 
-    work = results_dir() / "fit_table"
+    name = "fit_table" if args.recipe == "default" else f"fit_table_{args.recipe}"
+    config = jc.recipe(args.recipe).config
+    work = results_dir() / name
     work.mkdir(parents=True, exist_ok=True)
     factors = {name: [float(f) for f in fs.split(",")]
                for name, fs in (item.split("=") for item in args.factors.split(";"))}
@@ -93,6 +99,7 @@ def main(argv=None):
     r = jc.fit_table(("k_cytoplasm", "bond_rest"), factors=factors,
                      map_seeds=tuple(range(args.map_seeds)),
                      verify_seeds=tuple(range(args.verify_seeds)), workers=args.workers,
+                     config=config,
                      table=str(work / "runs.jsonl"), progress=progress)
     data = r.as_dict()
     ref = results_dir() / "cell_eps_star.json"
@@ -104,7 +111,8 @@ def main(argv=None):
             dev = [m - t for m, t in zip(data["default_means"], r.targets)]
             data["default_rms"] = (sum(d * d for d in dev) / len(dev)) ** 0.5
             data["default_max_dev"] = max(abs(d) for d in dev)
-    data["what"] = ("k_cytoplasm and bond_rest of the default cell fitted to the paper's "
+    data["recipe"] = args.recipe
+    data["what"] = (f"k_cytoplasm and bond_rest of the {args.recipe} recipe fitted to the paper's "
                     "table: grid x map seeds, quadratic surrogate per ratio minimised by optax "
                     "(Adam) in the box, exact eps* of the verification seeds at the minimum")
     data["protocol"] = {"plate_speed": 0.025, "eps_max": 0.7}
@@ -112,8 +120,8 @@ def main(argv=None):
     lines = [json.loads(x) for x in (work / "runs.jsonl").read_text().splitlines()[1:] if x]
     data["table_runs"] = len(lines)  # every grid tried, the first (0.5, 1, 2 for both) too
     data["table_member_seconds"] = sum(x.get("seconds", 0.0) for x in lines)
-    write_json("fit_table", data)
-    plot(data, results_dir() / "fit_table.png")
+    write_json(name, data)
+    plot(data, results_dir() / f"{name}.png")
     log(f"fit_table: fitted {r.fitted}; exact {len(r.verify_seeds)}-seed means "
         f"{[round(v, 3) for v in r.verify_means]} vs {r.targets}: rms {r.verify_rms:.4f}, "
         f"max dev {r.verify_max_dev:.4f} ({'within' if r.within_tol else 'NOT within'} "
