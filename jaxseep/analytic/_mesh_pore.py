@@ -329,7 +329,8 @@ def _solve(law: PowerLaw, patch: _Patch, theta):
     smooth = jnp.abs(s_final) <= jnp.sqrt(eps) * scale  # a kink is no smooth maximum
     force = _push(law, patch, q, y, theta)
     ok = (bracket_ok & done & stable & smooth & jnp.all(jnp.isfinite(q)) & jnp.isfinite(y)
-          & (jnp.max(jnp.abs(residual)) <= jnp.sqrt(eps) * jnp.maximum(force, eps))
+          & (jnp.max(jnp.abs(residual)) <= jnp.sqrt(eps) * jnp.maximum(
+              jnp.maximum(force, 0.5 * (sigma - l0)), eps))  # forces of order F or T0
           & (force >= jnp.max(pushes) * (1.0 - jnp.sqrt(eps))))
     return q, y, ok
 
