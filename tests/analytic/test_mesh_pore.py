@@ -218,8 +218,9 @@ def test_invalid_input_inside_jit_is_flagged_with_nan_value_and_nan_gradient():
         PT(0.445, KMM, RM, RP, L0, t)))
     out = f(-0.01)  # a negative tension, traced
     assert not bool(out.converged) and np.isnan(float(out.force))
-    g = jax.grad(lambda t: analytic.max_seepage_mesh_pore(
-        PT(0.445, KMM, RM, RP, L0, t)).force)(-0.01)
+    with pytest.warns(analytic.SeepageWarning, match="did not converge"):
+        g = jax.grad(lambda t: analytic.max_seepage_mesh_pore(
+            PT(0.445, KMM, RM, RP, L0, t)).force)(-0.01)
     assert np.isnan(float(g))
 
 
