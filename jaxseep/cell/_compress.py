@@ -230,7 +230,8 @@ def prepare(cell: Cell, kmp_ratio, law=None, dt=None, theta=None):
         params, state = apply_theta(params, state, nm, theta)
     scene = cell_scene(config, state, growth=False)
     state = scene.neighbors.anchor(state)  # the packing's grid as data: one program per recipe
-    check_time_step(scene, params, state)
+    # on the table the relaxation starts from: the check compiles no build of its own
+    check_time_step(scene, params, state, _built_neighbors(scene.neighbors, state))
     top = float(np.max(np.asarray(state.pos[-1])[:nm]  # along the wall normal
                        + np.asarray(state.radius)[:nm]))
     params = params.replace(plate_y0=top, plate_speed=0.0)

@@ -35,8 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseep.cell._seepage import seepage_test
-from jaxseep.dem import (allocate_neighbors, plate_force, raise_for_flags, refit_history,
-                         rerun_on_overflow, step, step_batched, step_each)
+from jaxseep.dem import (allocate_neighbors, cut_half_tables, plate_force, raise_for_flags,
+                         refit_history, rerun_on_overflow, step, step_batched, step_each)
 
 __all__ = ["Observer", "ExactSeepage", "PlateForce", "FirstSeepage", "LoopState",
            "interval_scan", "loop_start", "run_intervals", "tree_where", "concat_records"]
@@ -126,13 +126,20 @@ def _built_neighbors(spec, state, batched=False):
     """The neighbour list of ``state`` for ``spec`` (:func:`jaxseep.dem.allocate_neighbors`;
     ``batched``: one per member of a leading axis) as one compiled program: the same table
     as the build run op by op, without compiling each of its few hundred operations in every
-    new process."""
-    return _compiled_build(state, spec=spec, batched=bool(batched))
+    new process. The program builds half tables of at least half the full table's slots with
+    ``spec``'s capacity as data, cut to that capacity (:func:`jaxseep.dem.cut_half_tables`):
+    a capacity that grows during a run up to those slots needs no other build program."""
+    if spec is None or not spec.half_capacity:
+        return _compiled_build(state, None, spec=spec, batched=bool(batched))
+    wide = dataclasses.replace(spec, half_capacity=max(spec.half_capacity, spec.capacity // 2))
+    nbrs = _compiled_build(state, np.int32(spec.half_capacity), spec=wide,
+                           batched=bool(batched))
+    return cut_half_tables(nbrs, spec.half_capacity)
 
 
 @functools.partial(jax.jit, static_argnames=("spec", "batched"))
-def _compiled_build(state, *, spec, batched):
-    return _vm(lambda s: allocate_neighbors(spec, s), batched)(state)
+def _compiled_build(state, half_limit, *, spec, batched):
+    return _vm(lambda s: allocate_neighbors(spec, s, half_limit), batched)(state)
 
 
 def loop_start(scene, params, state, nbrs, *, observers: Sequence[Observer], ctx=None,

@@ -27,7 +27,7 @@ from jaxseep.dem._friction import friction_forces, refit_history
 from jaxseep.dem._integrate import (FLAG_NONFINITE, FLAG_OVERFLOW, FLAG_RUNAWAY, Flag,
                                     check_time_step, critical_dt, describe_flags, initialize,
                                     step, step_batched, step_each)
-from jaxseep.dem._neighbors import NeighborList, NeighborSpec, all_pairs
+from jaxseep.dem._neighbors import NeighborList, NeighborSpec, all_pairs, cut_half_tables
 from jaxseep.dem._neighbors import allocate as allocate_neighbors
 from jaxseep.dem._neighbors import build as build_neighbors
 from jaxseep.dem._pore import PoreHeldOrSeeped, pore_scene, pore_seepage
@@ -46,7 +46,7 @@ __all__ = [
     "Scene", "Params", "make_scene", "INTEGRATORS", "TERMS", "FRICTION_PAIRS",
     # neighbours
     "NeighborSpec", "NeighborList", "all_pairs", "allocate_neighbors", "build_neighbors",
-    "grow_neighbors",
+    "cut_half_tables", "grow_neighbors",
     # forces and energies
     "masses", "contact_forces", "bond_forces", "wall_force", "plate_force", "adhesion_force",
     "applied_load", "plate_position", "total_force", "potential_energy", "kinetic_energy",

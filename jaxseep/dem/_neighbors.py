@@ -43,7 +43,8 @@ import numpy as np
 
 from jaxseep.dem._fusion import materialize
 
-__all__ = ["NeighborSpec", "NeighborList", "all_pairs", "build", "update", "allocate"]
+__all__ = ["NeighborSpec", "NeighborList", "all_pairs", "build", "update", "allocate",
+           "cut_half_tables"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -335,14 +336,19 @@ def _owner(pos, idx):
     return (idx != own) & ((xj > x[None, :]) | ((xj == x[None, :]) & (idx > own)))
 
 
-def _half_tables(spec: NeighborSpec, state, idx):
-    """The half tables of the full table ``idx`` (K, N) (empty slots: own index)."""
+def _half_tables(spec: NeighborSpec, state, idx, limit=None):
+    """The half tables of the full table ``idx`` (K, N) (empty slots: own index); ``limit``:
+    only the first ``limit`` of their ``spec.half_capacity`` rows filled (see :func:`build`)."""
     n = idx.shape[1]
     H = spec.half_capacity
     owned = _owner(state.pos, idx)
     lower = (idx != jnp.arange(n, dtype=jnp.int32)[None, :]) & ~owned
     half_rows, n_owned = _compact(idx, owned, H)
     rev_src, n_lower = _compact(idx, lower, H)
+    if limit is not None:  # the rows from the limit on: empty
+        filled = jnp.arange(H, dtype=jnp.int32)[:, None] < limit
+        half_rows = jnp.where(filled, half_rows, n)
+        rev_src = jnp.where(filled, rev_src, n)
     half_idx, half_rsum, half_reff, half_kind = _slot_data(half_rows, state)
     # the slot of j in the half row of its owner i: the one k with half_idx[k, i] == j
     j = jnp.arange(n, dtype=jnp.int32)[None, :]
@@ -419,9 +425,16 @@ def _compact(cand, accept, capacity: int):
     return materialize(jnp.where(picks < m_total, rows, n).astype(jnp.int32), true), count
 
 
-def build(spec: NeighborSpec, state) -> NeighborList:
+def build(spec: NeighborSpec, state, half_limit=None) -> NeighborList:
     """Build the neighbour table of ``state`` from scratch (jittable; shapes fixed by
     ``spec``).
+
+    ``half_limit`` (an int or a traced int32 scalar, at most ``spec.half_capacity``): the half
+    tables hold what those of capacity ``half_limit`` hold, in the same slots (their rows from
+    ``half_limit`` on stay empty, a row needing more slots is an overflow), so that one
+    compiled build serves every capacity up to ``spec.half_capacity``; the first
+    ``half_limit`` rows (and ``rev_flat`` with ``half_limit * N`` in its empty slots) are then
+    the tables of that capacity.
 
     Written for XLA:CPU, where reductions fused with their producers, scatters of many
     elements, concatenations inside fusions and ``while`` loops of small kernels are what cost:
@@ -485,20 +498,38 @@ def build(spec: NeighborSpec, state) -> NeighborList:
     max_count = jnp.max(row_count).astype(jnp.int32)
     idx, rsum, reff, kind = _slot_data(rows, state)
     overflow = (max_count > K) | (max_cell > C)
-    half = _half_tables(spec, state, idx) if spec.half_capacity else _no_half(state)
+    half = _half_tables(spec, state, idx, half_limit) if spec.half_capacity else _no_half(state)
     if spec.half_capacity:
-        overflow = overflow | (half["max_half"] > spec.half_capacity)
+        limit = spec.half_capacity if half_limit is None else half_limit
+        overflow = overflow | (half["max_half"] > limit)
     return NeighborList(idx=idx, rsum=rsum, reff=reff, kind=kind, ref_pos=tuple(pos),
                         ref_radius=radius, ref_alive=alive, max_count=max_count,
                         max_cell=max_cell, overflow=overflow,
                         builds=jnp.ones((), jnp.int32), **half)
 
 
-def allocate(spec: Optional[NeighborSpec], state) -> NeighborList:
-    """The neighbour list of ``state`` for ``spec`` (all pairs when ``spec`` is None)."""
+def allocate(spec: Optional[NeighborSpec], state, half_limit=None) -> NeighborList:
+    """The neighbour list of ``state`` for ``spec`` (all pairs when ``spec`` is None;
+    ``half_limit`` as :func:`build`)."""
     if spec is None:
         return all_pairs(state)
-    return build(spec, state)
+    return build(spec, state, half_limit)
+
+
+def cut_half_tables(nbrs: NeighborList, capacity: int) -> NeighborList:
+    """The table of half-table capacity ``capacity`` from ``nbrs``, built with that
+    ``half_limit`` and more rows (:func:`build`): its half tables cut to their first
+    ``capacity`` rows, ``rev_flat``'s empty slots renumbered (host-side: no compiled program;
+    leading batch axes are kept)."""
+    rows, n = np.shape(nbrs.half_idx)[-2:]
+    if rows == capacity:
+        return nbrs
+    rev = np.asarray(nbrs.rev_flat)
+    cut = dict(rev_flat=np.where(rev >= rows * n, capacity * n, rev).astype(rev.dtype))
+    for f in ("half_idx", "half_rsum", "half_reff", "half_kind"):
+        cut[f] = np.asarray(getattr(nbrs, f))
+    cut = {f: jax.device_put(np.ascontiguousarray(a[..., :capacity, :])) for f, a in cut.items()}
+    return dataclasses.replace(nbrs, **cut)
 
 
 def is_stale(spec: NeighborSpec, nbrs: NeighborList, state):

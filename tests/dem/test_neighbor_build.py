@@ -113,6 +113,37 @@ def test_half_table_forces_equal_full_table_forces_and_overflow_grows_it():
     assert small.grown_for(nb).half_capacity >= int(nb.max_half)
 
 
+def test_a_build_with_a_lower_half_limit_is_the_table_of_that_capacity():
+    state = _packing(seed=12)
+    state = state.replace(vel=tuple(jnp.asarray(np.random.default_rng(1).normal(size=state.n))
+                                    for _ in range(2)))
+    scene = dem.make_scene(state, law="hertz", dashpot=True)
+    spec = scene.neighbors
+    H, n = spec.half_capacity, state.n
+    wide = dataclasses.replace(spec, half_capacity=H + 4)
+    build = jax.jit(_neighbors.build, static_argnums=0)
+    nb = build(spec, state)
+    nw = build(wide, state, jnp.int32(H))
+    assert np.asarray(nw.half_idx).shape == (H + 4, n)
+    assert np.all(np.asarray(nw.half_idx)[H:] == np.arange(n))  # the rows beyond: empty
+    cut = dem.cut_half_tables(nw, H)
+    _assert_same_tables(cut, nb)
+    for k in ("half_rsum", "half_reff", "half_kind"):
+        np.testing.assert_array_equal(np.asarray(getattr(cut, k)), np.asarray(getattr(nb, k)))
+    params = dem.Params(dashpot=0.3)
+    for a, b in zip(dem.total_force(scene, params, state, cut),
+                    dem.total_force(scene, params, state, nb)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # the limit, not the rows, is the capacity that overflows
+    low = build(wide, state, jnp.int32(1))
+    assert bool(low.overflow) and int(low.max_half) == int(nb.max_half) > 1
+    _assert_same_tables(dem.cut_half_tables(low, 1),
+                        _neighbors.build(dataclasses.replace(spec, half_capacity=1), state))
+    # batched: the cut keeps the member axis
+    both = jax.vmap(lambda s: _neighbors.build(wide, s, H))(dem.stack_trees([state, state]))
+    _assert_same_tables(jax.tree.map(lambda x: x[1], dem.cut_half_tables(both, H)), nb)
+
+
 def _tables(nb):
     return {k: np.asarray(getattr(nb, k)) for k in
             ("idx", "rsum", "reff", "kind", "half_idx", "rev_flat", "max_count", "max_cell",
