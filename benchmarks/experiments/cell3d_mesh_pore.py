@@ -97,10 +97,12 @@ def rest_bulk_modulus(config, seeds):
     from scipy.spatial import cKDTree
 
     from jaxseep.cell import load_cell
-    from jaxseep.cell._build3d import membrane_mesh
+    from jaxseep.cell.detect import membrane_triangles
 
-    mesh = membrane_mesh(config)
     nm = config.n_membrane
+    t = membrane_triangles(nm)
+    edges = np.unique(np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]),
+                              axis=1), axis=0)
     out = []
     for seed in seeds:
         st = load_cell(seed, config).state
@@ -114,13 +116,11 @@ def rest_bulk_modulus(config, seeds):
         kn = config.k_cytoplasm * r[i] * r[j] / (r[i] + r[j])
         f = kn * (r[i] + r[j] - d)
         m = pos[:nm]
-        t = mesh.triangles
         vol = float(np.einsum("ij,ij->i", m[t[:, 0]], np.cross(m[t[:, 1]], m[t[:, 2]])).sum()
                     / 6.0)
         virial = float(np.sum((f * d)[on]) / (3.0 * vol))
         bulk = float(np.sum((kn * d * d - f * d)[on]) / (9.0 * vol)) + virial
-        e = mesh.edges
-        edge = np.linalg.norm(m[e[:, 1]] - m[e[:, 0]], axis=1)
+        edge = np.linalg.norm(m[edges[:, 1]] - m[edges[:, 0]], axis=1)
         tension = config.kmm * config.rm * np.maximum(edge - config.bond_rest, 0.0) / 2.0
         r0 = (3.0 * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
         p0 = 2.0 * math.sqrt(3.0) * float(tension.mean()) / float(edge.mean()) / r0
@@ -176,11 +176,17 @@ def drop_load_paths(spacing, rest_length, heights=None, bulk_over_pressure=None)
 
 
 def _eps_at(growth, eps, g):
-    """The compression where the push has grown by ``growth`` (0 at or below 1; None beyond the
-    tabulated range)."""
+    """The first compression where the push has grown by ``growth`` (0 at or below 1; None if
+    the load path never reaches it in the tabulated range)."""
     if growth <= 1.0:
         return 0.0
-    return float(np.interp(growth, g, eps)) if growth <= g[-1] else None
+    above = np.flatnonzero(g >= growth)
+    if not above.size:
+        return None
+    k = int(above[0])
+    if k == 0:
+        return float(eps[0])
+    return float(eps[k - 1] + (eps[k] - eps[k - 1]) * (growth - g[k - 1]) / (g[k] - g[k - 1]))
 
 
 def _threshold(load, curve):

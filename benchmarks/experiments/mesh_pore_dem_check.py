@@ -69,8 +69,8 @@ def mesh_pore_scene(kmp, kmm, rm, rp, rest_length, spacing, law):
     ``kmm rm^2``), overdamped, all pairs."""
     import jax.numpy as jnp
 
-    from jaxseep.dem import CYTOPLASM, MEMBRANE, Params, all_pairs, make_scene, make_state
-    from jaxseep.dem._integrate import critical_dt
+    from jaxseep.dem import (CYTOPLASM, MEMBRANE, Params, all_pairs, critical_dt, make_scene,
+                             make_state)
 
     s, l0, r = spacing / rm, rest_length / rm, rp / rm
     pos, n_mobile, bonds = lattice_patch(s)
