@@ -26,7 +26,9 @@ the compression. The third path couples the two: the stretched mesh's Laplace pr
 the cytoplasm's, ``P0 (1 + (K/P0)(1 - V/V0))``, with ``K`` the affine bulk modulus of each
 seed's initialised packing and ``P0`` its Laplace pressure (:func:`rest_bulk_modulus`).
 
-``python -m benchmarks.experiments.cell3d_mesh_pore`` writes ``results/cell3d_mesh_pore.json``.
+``python -m benchmarks.experiments.cell3d_mesh_pore`` writes ``results/cell3d_mesh_pore.json``;
+``--own-triangle`` then adds the most pushed probe of each seed's relaxed cell at 0.0445 and 0.05
+against the mesh pore of its own triangle's spacing (16 relaxations).
 """
 
 from __future__ import annotations
@@ -337,9 +339,82 @@ def run():
             "sources": ["results/cell3d_pore_load.json", "results/cell3d_eps_star.json"]}
 
 
+OWN_RATIOS = (0.0445, 0.05)
+
+
+def own_triangle(seeds, ratios=OWN_RATIOS):
+    """The most pushed probe of each relaxed cell against the mesh pore of its own triangle:
+    the cell relaxed at the ratio as cell3d_pore_load.py does (``compression_start``, 10 s),
+    the probe with the largest push (``pore_load``), its nearest triangle, and the mean edge
+    of that triangle and of the patch (the triangle and its three neighbours across the edges,
+    nine edges): the spacing of the pore it presses on. A cell simulation per run."""
+    import jax.numpy as jnp
+
+    from jaxseep.cell import CellConfig, load_cell, pore_load
+    from jaxseep.cell.detect import membrane_triangles, nearest_triangle
+    from jaxseep.cell.loop import compression_start
+    from jaxseep.dem import CYTOPLASM
+
+    config = CellConfig.sphere()
+    nm = config.n_membrane
+    tri = membrane_triangles(nm)
+    rows = []
+    for seed in seeds:
+        cell = load_cell(seed, config)
+        for r in ratios:
+            st = compression_start(cell, r, relax_time=10.0)
+            load = pore_load(st.state, st.params, config, min_contacts=3)
+            cyto = np.asarray(st.state.ptype) == CYTOPLASM
+            probe = int(np.argmax(np.where(cyto, load, -1.0)))
+            pos = np.stack([np.asarray(p) for p in st.state.pos], axis=1)
+            k, dist = nearest_triangle(tuple(jnp.asarray(pos[[probe], a]) for a in range(3)),
+                                       tuple(jnp.asarray(pos[:nm, a]) for a in range(3)), tri)
+            t = tri[int(k[0])]
+            edges = [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
+            patch = list(edges)
+            for i, j in edges:  # the triangle across each edge and its third vertex
+                other = [u for u in tri if i in u and j in u and set(u) != set(t)][0]
+                v = [w for w in other if w not in (i, j)][0]
+                patch += [(i, v), (j, v)]
+
+            def mean_edge(pairs):
+                return float(np.mean([np.linalg.norm(pos[a] - pos[b]) for a, b in pairs]))
+
+            s_tri, s_patch = mean_edge(edges), mean_edge(patch)
+            own = {}
+            for name, sp in (("triangle", s_tri), ("patch", s_patch)):
+                f = float(fmax_mesh(config, [r], max(sp, 2.0 * config.rm))[0][0])
+                own[name] = {"spacing_um": sp, "f_mesh_pore_nN": f,
+                             "push_over_max": float(load[probe]) / f,
+                             "spacing_clipped": sp < 2.0 * config.rm}
+            rows.append({"seed": seed, "kmp_ratio": r, "seeped_before": bool(st.seeped_before),
+                         "max_push_nN": float(load[probe]), "probe": probe,
+                         "triangle": [int(x) for x in t],
+                         "probe_to_triangle_um": float(dist[0]), "own": own})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
 def main():
+    import argparse
+
     from benchmarks._common import write_json
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--own-triangle", action="store_true",
+                    help="also relax the cells at 0.0445 and 0.05 and compare the most pushed "
+                         "probe with the mesh pore of its own triangle (a cell simulation each)")
+    ap.add_argument("--seeds", default="0,1,2,3,4,5,6,7")
+    a = ap.parse_args()
+    if a.own_triangle:
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        path = RESULTS / f"{NAME}.json"
+        data = json.loads(path.read_text())
+        data["own_triangle"] = own_triangle([int(x) for x in a.seeds.split(",")])
+        print(write_json(NAME, data))
+        return
     data = run()
     print(json.dumps(data["summary"], indent=1))
     print(json.dumps(data["eps_star"]["errors"], indent=1))
