@@ -224,6 +224,7 @@ def test_invalid_input_inside_jit_is_flagged_with_nan_value_and_nan_gradient():
     assert np.isnan(float(g))
 
 
+@pytest.mark.slow  # 30-50 s on a loaded machine: the derivative's program compiled
 def test_gradient_matches_central_differences_for_every_field():
     p = cell_pore(0.0593, 0.318)
     grad = jax.grad(lambda q: analytic.max_seepage_mesh_pore(q).force)(p)
