@@ -193,7 +193,7 @@ def _patch(name: str) -> _Patch:
     assert np.allclose(avg @ flat, flat, atol=1e-9), name
     pull = np.zeros((nm, 2))
     if name == "triangle":
-        pull = math.sqrt(3.0) * radial  # the two missing springs' pull at rest, per unit tension
+        pull = math.sqrt(3.0) * radial  # the rest of the mesh balancing the two springs at rest
     for arr in (pos, ring, basis, pull, radial):
         arr.setflags(write=False)
     return _Patch(pos, ring, nm, basis, np.array(springs, int), np.array(pairs, int), pull,
