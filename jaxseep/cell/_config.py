@@ -51,9 +51,11 @@ SERIES_SCALE = 0.0889
 _UNBREAKABLE = 1.0e6
 
 #: The values of the "paper" recipe (:data:`RECIPES`; docs/cell.md, "The load-bearing cell"):
-#: the cytoskeleton's bond spring [nN/µm] and the cytoplasm-cytoplasm contact stiffness
-#: [nN/µm^2] of the compression (1.3 times the packing's).
-_PAPER = {"cytoskeleton_k": 0.03, "k_cytoplasm": 0.3185}
+#: the cytoskeleton's bond spring [nN/µm], and the compression's cytoplasm-cytoplasm contact
+#: stiffness [nN/µm^2] and ring-spring rest length [µm], the minimum of
+#: :func:`jaxseep.cell.fit_table` over those two (benchmarks/results/fit_table_paper.json).
+_PAPER = {"cytoskeleton_k": 0.03, "k_cytoplasm": 0.30393506688205174,
+          "bond_rest": 0.03567372578749981}
 
 FORMAT = 1  #: version of the cell recipe and files (part of every digest)
 _FAR = 1.0e4  # µm: position of a boundary that is switched off
@@ -212,19 +214,21 @@ class Recipe:
 
 #: The named recipes of the 2D cell. ``"default"``: :class:`CellConfig` as it is. ``"paper"``:
 #: the default packings compressed with a cytoskeleton (cohesive bonds between the cytoplasm
-#: particles in contact, formed stress free, spring ``cytoskeleton_k`` [nN/µm]) and a stiffer
-#: cytoplasm-cytoplasm contact ``k_cytoplasm`` [nN/µm^2] (docs/cell.md, "The load-bearing
-#: cell", says why and how close it comes to the paper's table). (The
-#: minimum of :func:`jaxseep.cell.fit_table` over ``k_cytoplasm`` and ``bond_rest`` is kept in
-#: ``benchmarks/results/fit_table.json``, not as a recipe: it is no closer to the paper's table
-#: than ``"default"``; docs/cell.md, "Calibration to the paper's table".)
+#: particles in contact, formed stress free, spring ``cytoskeleton_k`` [nN/µm]), its
+#: ``k_cytoplasm`` [nN/µm^2] and ``bond_rest`` [µm] fitted to the paper's table
+#: (docs/cell.md, "The load-bearing cell", says why and how close it comes). (The default
+#: recipe's own minimum of :func:`jaxseep.cell.fit_table` over ``k_cytoplasm`` and
+#: ``bond_rest`` is kept in ``benchmarks/results/fit_table.json``, not as a recipe: it is no
+#: closer to the paper's table than ``"default"``; docs/cell.md, "Calibration to the paper's
+#: table".)
 RECIPES = {
     "default": Recipe("default", CellConfig(), (), "CellConfig() (docs/cell.md)"),
     "paper": Recipe("paper", CellConfig(cytoskeleton_k=_PAPER["cytoskeleton_k"]),
-                    (("k_cytoplasm", _PAPER["k_cytoplasm"]),),
-                    "the default packings with a cytoskeleton of cohesive bonds formed on them "
-                    "and a stiffer cytoplasm contact (docs/cell.md, 'The load-bearing cell'; "
-                    "benchmarks/results/paper_recipe.json)"),
+                    (("k_cytoplasm", _PAPER["k_cytoplasm"]), ("bond_rest", _PAPER["bond_rest"])),
+                    "the default packings with a cytoskeleton of cohesive bonds formed on them, "
+                    "the cytoplasm contact and ring rest length fitted to the paper's table "
+                    "(docs/cell.md, 'The load-bearing cell'; benchmarks/results/"
+                    "paper_recipe.json)"),
 }
 
 
