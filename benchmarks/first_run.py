@@ -18,8 +18,10 @@ Ratios, each from calls of one process (the machine is shared: ratios within one
 times, are what this measures): ``cold_first / cold repeat`` (the issue's target: <= 2),
 ``warm_first / warm repeat``, ``cold_first / warm_first`` (two processes), and
 ``second seed first / its repeat`` in each phase (the issue's target: <= 1.2; a recipe's seeds
-share one program, docs/scale.md). jax's monitoring events split each call into tracing,
-lowering to MLIR, XLA compilation and cache retrieval, and count the XLA compilations; the cold
+share one program, docs/scale.md); ``cpu_*``: ``cold_first / cold repeat`` and ``cold_first /
+warm_first`` from the process's CPU time (each call's ``cpu_s``), which the other processes of
+a shared machine change less than its wall time. jax's monitoring events split each call into
+tracing, lowering to MLIR, XLA compilation and cache retrieval, and count the XLA compilations; the cold
 first call also lists its programs by compilation time (``jax_log_compiles``), which says what a
 first run compiles and whether it compiles anything twice.
 
@@ -118,10 +120,10 @@ def _child(cache: str, seeds, kmp_ratio: float, small: bool, eps_max: float) -> 
             jax.config.update("jax_log_compiles", True)
             jax_logger.addHandler(handler)
             jax_logger.propagate, propagate = False, jax_logger.propagate
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = compress(cells[seed], kmp_ratio, eps_max=eps_max)
-        seconds = time.perf_counter() - t0
-        calls[name] = {"seed": seed, "seconds": seconds, "eps_star": res.eps_star,
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+        calls[name] = {"seed": seed, "seconds": seconds, "cpu_s": cpu, "eps_star": res.eps_star,
                        "seeped_particle": res.seeped_particle, "gap": res.gap,
                        "status": res.status, "steps": res.steps,
                        "half_capacity": res.scene.neighbors.half_capacity,
@@ -178,7 +180,7 @@ def run(quick: bool = False, fresh: bool = False, seed: int = 0, seed2: int = 1,
         for line in partial.read_text().splitlines():
             if line.strip():
                 item = json.loads(line)
-                if "second_seed_first" in item:  # a phase of this version of the benchmark
+                if "cpu_s" in item.get("first", {}):  # a phase of this version of the benchmark
                     done[item["phase"]] = item
     cache = done.get("cold", {}).get("cache")
     if cache is None or not Path(cache).is_dir():
@@ -198,6 +200,7 @@ def run(quick: bool = False, fresh: bool = False, seed: int = 0, seed2: int = 1,
         done[phase] = item
         log(f"{phase}: " + ", ".join(f"{c} {item[c]['seconds']:.1f} s" for c in CALLS))
     s = {p: {c: done[p][c]["seconds"] for c in CALLS} for p in PHASES}
+    cpu = {p: {c: done[p][c]["cpu_s"] for c in CALLS} for p in PHASES}
     ratios = {
         "cold_first_over_repeat": s["cold"]["first"] / s["cold"]["repeat"],
         "warm_first_over_repeat": s["warm"]["first"] / s["warm"]["repeat"],
@@ -208,6 +211,8 @@ def run(quick: bool = False, fresh: bool = False, seed: int = 0, seed2: int = 1,
                                                / s["warm"]["second_seed_repeat"]),
         "other_seed_warm_first_over_repeat": (s["warm_other_seed"]["first"]
                                               / s["warm_other_seed"]["repeat"]),
+        "cpu_cold_first_over_repeat": cpu["cold"]["first"] / cpu["cold"]["repeat"],
+        "cpu_cold_first_over_warm_first": cpu["cold"]["first"] / cpu["warm"]["first"],
     }
     pairs = (("first", "first"), ("repeat", "first"), ("second_seed_first", "second_seed_first"),
              ("second_seed_repeat", "second_seed_first"))
