@@ -20,7 +20,6 @@ Units: µm, nN (stiffnesses in nN/µm^2).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from typing import NamedTuple, Optional
 
@@ -388,7 +387,24 @@ def predict(rest: RestState, kmp_ratio=None, *, kmp=None, kmm=None, rm=None, rp=
             if not np.all(np.isfinite(arr) & (arr >= 0)):
                 raise ValueError(f"rest_length: must be non-negative and finite, got "
                                  f"{rest_length!r}")
-    return _predict(rest, kmp_ratio, kmp, kmm, rm, rp, rest_length)
+    return _predict(rest, *_design_arrays(rest, kmp_ratio, kmp, kmm, rm, rp, rest_length))
+
+
+def _design_arrays(rest, kmp_ratio, kmp, kmm, rm, rp, rest_length):
+    """``(kmp, kmm, rm, rp, l0)`` of :func:`_predict`: the two stiffnesses as scalars, the
+    three lengths per probe, the rest's values where not given (one signature, so one compiled
+    program for every way of calling :func:`predict`)."""
+    dtype = rest.push.dtype
+    kmm = rest.kmm if kmm is None else jnp.asarray(kmm, dtype)
+    if kmp is None:
+        kmp = rest.kmp if kmp_ratio is None else jnp.asarray(kmp_ratio, dtype) * kmm
+    ones = jnp.ones_like(rest.push)
+
+    def per_probe(value, own):
+        return own if value is None else jnp.asarray(value, dtype) * ones
+
+    return (jnp.asarray(kmp, dtype), jnp.asarray(kmm, dtype), per_probe(rm, rest.rm),
+            per_probe(rp, rest.rp), per_probe(rest_length, rest.rest_length))
 
 
 def predict_eps_star(rest: RestState, kmp_ratio=None, **design):
@@ -399,16 +415,8 @@ def predict_eps_star(rest: RestState, kmp_ratio=None, **design):
 
 
 @jax.jit
-def _predict(rest, kmp_ratio, kmp, kmm, rm, rp, rest_length):
-    dtype = rest.push.dtype
-    kmm = rest.kmm if kmm is None else jnp.asarray(kmm, dtype)
-    if kmp is None:
-        kmp = rest.kmp if kmp_ratio is None else jnp.asarray(kmp_ratio, dtype) * kmm
-    kmp = jnp.asarray(kmp, dtype)
+def _predict(rest, kmp, kmm, rm, rp, l0):
     ones = jnp.ones_like(rest.push)
-    rm = rest.rm if rm is None else jnp.asarray(rm, dtype) * ones
-    rp = rest.rp if rp is None else jnp.asarray(rp, dtype) * ones
-    l0 = rest.rest_length if rest_length is None else jnp.asarray(rest_length, dtype) * ones
     touching = rest.touching
     # the free half-spacing (20), floored at touching; masked probes get a harmless gap
     x0 = jnp.maximum(0.5 * l0 + rest.tension / (kmm * rm), rm)
@@ -473,17 +481,33 @@ def kmp_for_eps_star(rest: RestState, target_eps: float, *, lever: str = "kmp",
     lo, hi = (float(b) for b in bracket)
     if not (0 < lo < hi and math.isfinite(hi)):
         raise ValueError(f"bracket: must be (lo, hi) with 0 < lo < hi, got {bracket!r}")
-    predict(rest, **{lever: lo}, **design)  # refusals of the design, before any work
-    return _invert(rest, jnp.asarray(target_eps, rest.push.dtype), lever, lo, hi,
-                   tuple(sorted(design.items())))
+    fixed = {k: v for k, v in design.items() if k != lever}
+    for name, value in fixed.items():  # refusals of the design, before any work
+        if name == "rest_length":
+            if not isinstance(value, jax.core.Tracer) and not np.all(
+                    np.isfinite(np.asarray(value, float)) & (np.asarray(value, float) >= 0)):
+                raise ValueError(f"rest_length: must be non-negative and finite, got {value!r}")
+        else:
+            _check_positive(name, value)
+    args = _design_arrays(rest, None, *(fixed.get(n) for n in DESIGN_PARAMS))
+    return _invert(rest, jnp.asarray(target_eps, rest.push.dtype), _LEVERS.index(lever),
+                   jnp.log(jnp.asarray(lo, rest.push.dtype)),
+                   jnp.log(jnp.asarray(hi, rest.push.dtype)), args)
 
 
-@functools.partial(jax.jit, static_argnames=("lever", "fixed"))
-def _invert(rest, target, lever, lo, hi, fixed):
-    design = dict(fixed)
+@jax.jit
+def _invert(rest, target, lever, log_lo, log_hi, args):
+    """Bisection in the logarithm of the lever (index ``lever`` into :data:`_LEVERS`, traced:
+    one program for every lever) between ``log_lo`` and ``log_hi``; ``args`` the other design
+    values, :func:`_design_arrays`."""
+    kmp0, kmm0, rm0, rp, l0 = args
 
     def eps_at(log_v):
-        return _predict(rest, None, *(_args(lever, jnp.exp(log_v), design)))
+        v = jnp.exp(log_v)
+        kmp = jnp.where(lever == 0, v, kmp0)
+        kmm = jnp.where(lever == 1, v, kmm0)
+        rm = jnp.where(lever == 2, v * jnp.ones_like(rm0), rm0)
+        return _predict(rest, kmp, kmm, rm, rp, l0)
 
     def body(_, bounds):
         a, b = bounds
@@ -491,16 +515,7 @@ def _invert(rest, target, lever, lo, hi, fixed):
         ok = eps_at(mid).eps_star >= target
         return jnp.where(ok, a, mid), jnp.where(ok, mid, b)
 
-    a0, b0 = jnp.log(lo), jnp.log(hi)
-    reached_hi = eps_at(b0).eps_star >= target
-    reached_lo = eps_at(a0).eps_star >= target
-    _, b = jax.lax.fori_loop(0, 60, body, (a0, b0))
-    value = jnp.exp(b)
-    return value, eps_at(b).eps_star, reached_hi & ~reached_lo
-
-
-def _args(lever, value, design):
-    """``(kmp, kmm, rm, rp, rest_length)`` of :func:`_predict` with the lever's value."""
-    d = dict(design)
-    d[lever] = value
-    return tuple(d.get(n) for n in DESIGN_PARAMS)
+    reached_hi = eps_at(log_hi).eps_star >= target
+    reached_lo = eps_at(log_lo).eps_star >= target
+    _, b = jax.lax.fori_loop(0, 60, body, (log_lo, log_hi))
+    return jnp.exp(b), eps_at(b).eps_star, reached_hi & ~reached_lo

@@ -58,7 +58,7 @@ def advise_cell(args, levers, lever_line) -> int:
     kmm = design["kmm"]
     ratios = sorted(float(r) for r in PAPER_TABLE)
     paper = [float(PAPER_TABLE[r]) for r in sorted(PAPER_TABLE)]
-    curve = jax.vmap(lambda r: predict_eps_star(rest, r))(jnp.asarray(ratios))
+    curve = [predict_eps_star(rest, r) for r in ratios]  # one compiled program for all calls
     target = float(args.target_eps)
     values, reached = {}, {}
     for lever in ("kmp", "kmm", "rm"):

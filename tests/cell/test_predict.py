@@ -323,3 +323,24 @@ def test_the_shipped_rest_states_are_the_relaxation_of_the_shipped_cells(seed):
     for r in (0.0445, 0.0593, 0.0762):
         assert float(P.predict_eps_star(P.load_rest(shipped, key), r)) == pytest.approx(
             float(P.predict_eps_star(fresh, r)), abs=1e-9)
+
+
+def test_every_way_of_calling_the_predictor_and_every_lever_share_one_program():
+    from jaxseep.cell import _predict
+
+    rest = _rest([0.0150, 0.0137, 0.0, 0.0080], [0.5, 9.0, 8.0, 12.0])
+    jax.clear_caches()
+    P.predict(rest, 0.0667)
+    P.predict(rest, kmp=0.7)
+    P.predict(rest, kmm=9.0, rm=0.16)
+    P.predict(rest, rest_length=0.04, rp=0.3)
+    assert _predict._predict._cache_size() == 1
+    values = {lever: P.kmp_for_eps_star(rest, 0.4, lever=lever, **({} if lever == "kmp" else
+                                                                     {"kmp": 0.762}))
+              for lever in ("kmp", "kmm", "rm")}
+    assert _predict._invert._cache_size() == 1
+    for lever, (v, eps, ok) in values.items():  # each lever's answer is its own
+        assert bool(ok)
+        at = P.predict_eps_star(rest, **{lever: float(v)}, **({} if lever == "kmp" else
+                                                               {"kmp": 0.762}))
+        assert float(at) >= 0.4
