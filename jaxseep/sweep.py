@@ -335,33 +335,59 @@ def _cell_member(member) -> dict:
             "dt": float(setup.params.dt)}
 
 
+def _cell_member_exact(member) -> dict:
+    """One member of a fanned-out :func:`sweep_cell` with ``proxies=False``: ``(seed,
+    kmp_ratio, config, protocol_kw)`` -> the plain compression's outcome as plain values
+    (:func:`jaxseep.cell.compress` under ``Protocol(**protocol_kw)``, the run and the numbers of
+    ``jaxseep cell``): ``eps_exact`` (NaN unless it seeped during the compression),
+    ``seeped_before``, ``steps`` (engine steps, relaxation included) and the protocol in force."""
+    from jaxseep import cell as P
+
+    seed, ratio, config, protocol_kw = member
+    res = P.compress(P.load_cell(seed, config), ratio, P.Protocol(**dict(protocol_kw)))
+    return {"eps_exact": float("nan") if res.eps_star is None else float(res.eps_star),
+            "seeped_before": res.status == "seeped_before_compression",
+            "steps": int(res.steps), "check_every": int(res.protocol.check_every),
+            "plate_speed": float(res.plate_speed), "dt": float(res.dt)}
+
+
 def _cell_key(member) -> str:
     seed, ratio, config, setup_kw = member
     return json.dumps({"seed": seed, "kmp_ratio": ratio, "config": config.digest()[:16],
                        "protocol": dict(setup_kw)}, sort_keys=True)
 
 
+def _cell_key_exact(member) -> str:
+    """The partial-table key of an exact-only member: :func:`_cell_key`'s fields and
+    ``"run": "exact"``, so that no row of a proxies run stands for it (nor the reverse)."""
+    seed, ratio, config, protocol_kw = member
+    return json.dumps({"seed": seed, "kmp_ratio": ratio, "config": config.digest()[:16],
+                       "protocol": dict(protocol_kw), "run": "exact"}, sort_keys=True)
+
+
 def _cell_seed(member):
     return member[0]
 
 
-def _fanout(seeds, ratios, config, setup_kw, workers, table, group, progress):
+def _fanout(seeds, ratios, config, setup_kw, workers, table, group, progress, proxies=True):
     """The members seed-major through :mod:`jaxseep.distribute`; a seed's ratios go to one
-    worker while it has any left (its programs are compiled once there)."""
+    worker while it has any left (its programs are compiled once there). ``proxies=False``:
+    each member is one plain compression (:func:`_cell_member_exact`)."""
     from jaxseep import distribute
 
     kw = tuple(sorted((k, v) for k, v in setup_kw.items() if v is not None))
     members = [(s, float(r), config, kw) for s in seeds for r in ratios]
-    opts = dict(table=table, key=_cell_key, progress=progress)
+    fn, key = (_cell_member, _cell_key) if proxies else (_cell_member_exact, _cell_key_exact)
+    opts = dict(table=table, key=key, progress=progress)
     if group is not None:
-        out = distribute.distributed_members(_cell_member, members, group,
+        out = distribute.distributed_members(fn, members, group,
                                              workers=1 if workers is None else workers, **opts)
         n_dev = group.num_processes
     else:
         n = distribute.default_workers() if workers is None else workers
         if not isinstance(n, distribute.Workers):
             n = min(n, len(members)) if isinstance(n, int) and not isinstance(n, bool) else n
-        out = distribute.run_members(_cell_member, members, workers=n, group=_cell_seed, **opts)
+        out = distribute.run_members(fn, members, workers=n, group=_cell_seed, **opts)
         n_dev = n.n if isinstance(n, distribute.Workers) else n
     shape = (len(seeds), len(ratios))
 
@@ -369,20 +395,26 @@ def _fanout(seeds, ratios, config, setup_kw, workers, table, group, progress):
         return np.asarray([m.get(name, np.nan) for m in out], dtype).reshape(shape)
 
     before = col("seeped_before", bool)
+    first = out[0]
+    proto = {"plate_speed": first["plate_speed"], "check_every": first["check_every"],
+             "dt": first["dt"]}
+    if not proxies:
+        values = {"eps_star": np.where(before, np.nan, col("eps_exact")),
+                  "seeped_before": before, "steps": col("steps", np.int64)}
+        return values, proto, int(n_dev)
     steps = (col("n_relax", np.int64) + col("intervals", np.int64)) * col("check_every", np.int64)
     values = {"eps_star": np.where(before, np.nan, col("eps_exact")),
               "eps_proxy": np.where(before, np.nan, col("eps_event")),
               "eps_margin": np.where(before, np.nan, col("eps_margin")),
               "margin_max": np.where(before, np.nan, col("margin_max")),
               "seeped_before": before, "steps": steps}
-    first = out[0]
-    return values, {"plate_speed": first["plate_speed"], "check_every": first["check_every"],
-                    "dt": first["dt"]}, int(n_dev)
+    return values, proto, int(n_dev)
 
 
 def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None,
                devices: Optional[Sequence] = None, strategy: str = "auto", workers=None,
-               table=None, processes=None, progress=None, **setup_kw) -> SweepResult:
+               table=None, processes=None, progress=None, proxies: bool = True,
+               **setup_kw) -> SweepResult:
     """``ε*`` of the cell (docs/theory.md §2) over seeds x kmp/kmm ratios (docs/scale.md).
 
     Two strategies, the same table: ``"vmap"``, every member in one jitted, vmapped program
@@ -414,6 +446,23 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     figure. ``config``: a :class:`jaxseep.cell.CellConfig` (default: the paper's cell);
     ``setup_kw``: :func:`jaxseep.cell.proxy_setup` options (``plate_speed``, ``eps_max``,
     ``law``, ``dt``, ...). The CLI: ``jaxseep sweep --dem``.
+
+    ``proxies=False`` asks for ``ε*`` alone and runs only that: each member is one plain
+    compression (:func:`jaxseep.cell.compress`, the exact detector and the plate force, no
+    proxy), under the protocol of ``setup_kw`` (now :class:`jaxseep.cell.Protocol` fields
+    only: ``plate_speed``, ``eps_max``, ``law``, ``dt``, ``relax_time``, ``check_every``,
+    ``chunk_intervals``, ...), stopping at the first seepage. Its ``eps_star`` is bit for bit
+    ``jaxseep cell --seeds N --kmp-ratio R``'s per seed (``eps_star_all``, the same runs) and
+    the same as the proxies' exact detector; the values are ``eps_star``, ``seeped_before``
+    and ``steps`` only (no ``eps_proxy``, ``eps_margin``, ``margin_max``), ``steps`` counting,
+    as ``jaxseep cell`` does, the steps to the first seepage (a proxies run may go on until its
+    proxies fire too, so its ``steps`` can be larger); ``fixed["proxies"]`` says which run made
+    the table. Exact-only members are keyed apart from proxies members in a partial table
+    ``table`` (and written by another function: a table of the other kind is refused, a
+    ``ValueError`` naming ``table``). It is a fan-out: ``strategy="auto"`` then means
+    ``"fanout"``, and ``strategy="vmap"`` or ``devices`` (options of the batched proxies
+    program) with ``proxies=False`` raise ``ValueError`` naming them, as do the proxy-only
+    options ``proxy`` and ``stop_early``.
     """
     import time
 
@@ -425,6 +474,23 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     if not seeds or ratios.size == 0:
         raise ValueError("sweep_cell: give at least one seed and one ratio")
     config = CellConfig() if config is None else config
+    if not isinstance(proxies, (bool, np.bool_)):
+        raise ValueError(f"proxies: True or False, got {proxies!r}")
+    proxies = bool(proxies)
+    if not proxies:
+        if strategy == "vmap":
+            raise ValueError("proxies: proxies=False runs plain compressions fanned out; the "
+                             "vmap strategy is the batched proxies program (give "
+                             "strategy='fanout' or 'auto', or proxies=True)")
+        if devices is not None:
+            raise ValueError("devices: an option of the vmap strategy (the batched proxies "
+                             "program); not with proxies=False")
+        for name in ("proxy", "stop_early"):
+            if name in setup_kw:
+                raise ValueError(f"{name}: an option of the proxies' run; not with "
+                                 "proxies=False")
+        if strategy == "auto":
+            strategy = "fanout"
     from jaxseep import distribute
 
     group = processes
@@ -435,15 +501,16 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
     how = _cell_strategy(strategy, devices, given)
     from jaxseep.cell.loop import resolve_protocol
 
+    skip = ("chunk_intervals", "proxy", "stop_early") if proxies else ()
     eps_max = resolve_protocol(**{k: v for k, v in setup_kw.items()
-                                  if k not in ("chunk_intervals", "proxy", "stop_early")}).eps_max
+                                  if k not in skip}).eps_max  # ValueError naming a field
     t0 = time.perf_counter()
     if how == "fanout":
         values, proto, n_dev = _fanout(seeds, ratios, config, setup_kw, workers, table, group,
-                                       progress)
+                                       progress, proxies)
         fixed = {**proto, "eps_max": float(eps_max), "law": setup_kw.get("law") or config.law,
                  "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16],
-                 "strategy": "fanout"}
+                 "strategy": "fanout", "proxies": proxies}
         return SweepResult(axes={"seed": np.asarray(seeds), "kmp_ratio": ratios},
                            values=values, fixed=fixed, devices=n_dev)
     cells = {s: load_cell(s, config) for s in seeds}
@@ -467,6 +534,6 @@ def sweep_cell(seeds: Sequence[int], kmp_ratios: Sequence[float], *, config=None
              "eps_max": float(eps_max), "law": setup_kw.get("law") or config.law,
              "dt": float(setups[0].params.dt),
              "wall_time_s": time.perf_counter() - t0, "config": config.digest()[:16],
-             "strategy": "vmap"}
+             "strategy": "vmap", "proxies": True}
     return SweepResult(axes={"seed": np.asarray(seeds), "kmp_ratio": ratios}, values=values,
                        fixed=fixed, devices=int(mesh.devices.size))

@@ -25,7 +25,7 @@ from jaxseep.cli._common import DPI, dpi_value, positive_float, print_json, repo
 _ANALYTIC_ONLY = ("kmp", "kmm", "rm", "rp", "pore", "output", "units")
 _DEM_ONLY = ("kmp_ratio", "seeds", "seed", "small", "plate_speed", "eps_max", "dt",
              "quiet", "workers", "strategy", "partial", "process_id",
-             "num_processes", "coordinator")
+             "num_processes", "coordinator", "no_proxies")
 
 
 #: Limits of one sweep: points per axis, points in the grid (about 100 bytes each while
@@ -315,6 +315,7 @@ def _sweep_dem(args) -> int:
     check_kmp_ratio(ratios.tolist(), config)
     protocol = cell_protocol(config, law=args.law, plate_speed=args.plate_speed, dt=args.dt,
                              eps_max=args.eps_max)
+    fanout = _fanout_options(args)  # refused before any cell is initialised
     cell_name = "small" if args.small else "default"
     enable_compile_cache()
     missing = init_message(seeds, config)
@@ -327,7 +328,7 @@ def _sweep_dem(args) -> int:
             bar.close()
     kw = {"plate_speed": protocol.plate_speed, "eps_max": protocol.eps_max, "law": args.law,
           "dt": args.dt}
-    kw.update(_fanout_options(args))
+    kw.update(fanout)
     bar = make_progress(args) if kw["strategy"] != "vmap" else None
     n_members = len(seeds) * len(ratios)
 
@@ -407,6 +408,9 @@ def _fanout_options(args) -> dict:
         name, _, rest = str(err).partition(":")
         raise ValueError((_flag(name) if name.islower() else name) + ":" + rest) from None
     strategy = args.strategy or "auto"
+    if args.no_proxies and strategy == "vmap":
+        raise ValueError("--no-proxies: plain compressions fanned out, not --strategy vmap "
+                         "(the batched proxies program)")
     if strategy == "vmap":
         for dest in ("workers", "partial"):
             if getattr(args, dest) is not None:
@@ -420,6 +424,8 @@ def _fanout_options(args) -> dict:
     if args.partial is not None and not Path(args.partial).parent.is_dir():
         raise ValueError(f"--partial: folder {str(Path(args.partial).parent)!r} does not exist")
     out = {"strategy": strategy}
+    if args.no_proxies:
+        out["proxies"] = False
     if args.workers is not None:
         out["workers"] = args.workers
     if args.partial is not None:
@@ -446,7 +452,8 @@ def _print_table(result, stats, cell_name, paper) -> None:
            else f"in one vmapped call on {result.devices} device(s)")
     print(f"ε* of the {cell_name} cell ({f['law']} law, plate {f['plate_speed']:g} µm/s, "
           f"dt {f['dt']:g} s, ε up to {f['eps_max']:g}): {len(seeds)} seed(s) x {ratios.size} "
-          f"kmp/kmm {how}, {f['wall_time_s']:.1f} s")
+          f"kmp/kmm {how}, {f['wall_time_s']:.1f} s"
+          + ("" if f.get("proxies", True) else " (plain compressions: ε* alone, no proxies)"))
 
     def cell(v, held, bef):
         return "before" if bef else "held" if held else f"{v:.4f}"
@@ -529,6 +536,10 @@ def register(subparsers) -> None:
         "(jax.distributed): member i (seed-major) runs on process i mod N; process 0 prints.")
     f.add_argument("--strategy", default=None, choices=("auto", "fanout", "vmap"),
                    help="how the members run (default auto)")
+    f.add_argument("--no-proxies", action="store_true",
+                   help="ε* alone: each member one plain compression (the run of 'jaxseep "
+                   "cell', its ε* bit for bit, about a third of the proxies' cost), no "
+                   "eps_proxy, eps_margin, margin_max; a fan-out (not --strategy vmap)")
     f.add_argument("--workers", type=_worker_count, default=None,
                    help="fan-out: worker processes on this machine (default: its cores; 1: "
                    "in this process)")
@@ -560,6 +571,7 @@ def register(subparsers) -> None:
                    help="a title above the plot: the law, pore and fixed values (default: yes)")
     c.add_argument("--json", action="store_true",
                    help="print one JSON object: axes, values (--dem: eps_star, eps_proxy, "
-                   "eps_margin, margin_max, seeped_before, steps per seed x ratio), fixed, devices "
+                   "eps_margin, margin_max, seeped_before, steps per seed x ratio; "
+                   "--no-proxies: eps_star, seeped_before, steps), fixed, devices "
                    "(--dem: and ensemble, the per-ratio statistics)")
     p.set_defaults(func=_sweep)
