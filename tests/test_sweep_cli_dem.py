@@ -192,6 +192,9 @@ ANALYTIC = ["--kmp", "1e3:1e5:3", "--kmm", "1e5", "--rm", "1e-6", "--rp", "1e-6"
         (["--dem", "--kmp-ratio", "1e308:1e309:3"], "--kmp-ratio"),  # no numpy warning first
         (["--dem", "--kmp-ratio", "1e308:1.7e308:3"], "--kmp-ratio"),  # kmp overflows
         (["--dem", "--dpi", "1e308"], "--dpi"),
+        # issue 29: plain compressions are a fan-out, and a DEM option
+        (["--dem", "--no-proxies", "--strategy", "vmap"], "--no-proxies"),
+        ([*ANALYTIC, "--no-proxies"], "--no-proxies"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_naming_the_option(argv, option, tmp_path, monkeypatch):
@@ -248,3 +251,30 @@ def test_unshipped_seeds_are_initialised_first_after_one_message(argv, missing, 
     assert initialised == missing  # before the sweep, the unshipped ones only
     lines = [ln for ln in err.getvalue().splitlines() if ln.startswith("jaxseep: initialising")]
     assert len(lines) == 1 and str(missing[-1]) in lines[0], err.getvalue()
+
+
+@pytest.mark.slow  # two compressions of the small cell through each command
+def test_no_proxies_gives_the_eps_star_of_jaxseep_cell_bit_for_bit(tmp_path, capsys):
+    """``sweep --dem --no-proxies``: each member one plain compression, the ε* (and steps) of
+    ``jaxseep cell --seeds N`` per seed; the values are ε* alone, the table and plot work."""
+    png, csv = tmp_path / "eps.png", tmp_path / "eps.csv"
+    common = ["--small", "--kmp-ratio", "0.0593", "--plate-speed", "0.25", "--quiet"]
+    rc, out, err = run_cli(["sweep", "--dem", "--seeds", "0-1", *common, "--no-proxies",
+                            "--workers", "1", "--json", "--out", str(png), "--table", str(csv)])
+    assert rc == 0, err
+    sweep = check_report(json.loads(out), "sweep")
+    assert set(sweep["values"]) == {"eps_star", "seeped_before", "steps"}
+    assert sweep["fixed"]["proxies"] is False and sweep["inputs"]["no_proxies"] is True
+    rc, out, err = run_cli(["cell", "--seeds", "2", *common, "--json"])
+    assert rc == 0, err
+    cell = json.loads(out)
+    assert [row[0] for row in sweep["values"]["eps_star"]] == cell["eps_star_all"]
+    assert [row[0] for row in sweep["values"]["steps"]] == [r["steps"] for r in cell["runs"]]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = np.genfromtxt(csv, names=True, delimiter=",")
+    assert "eps_proxy" not in table.dtype.names
+    np.testing.assert_array_equal(table["eps_star"], cell["eps_star_all"])
+    rc, out, err = run_cli(["sweep", "--dem", "--seeds", "0-1", *common, "--no-proxies",
+                            "--workers", "1"])
+    assert rc == 0, err
+    assert "no proxies" in out and f"{cell['eps_star_all'][0]:.4f}" in out
