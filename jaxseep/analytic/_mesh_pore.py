@@ -49,6 +49,7 @@ import numpy as np
 from jaxseep.analytic._params import check_law, nondimensional, scales
 from jaxseep.analytic._pretension import (PretensionParams, _base, _reduced_opening,
                                           check_pretension_params)
+from jaxseep.analytic._root import bracketed_newton_step
 from jaxseep.analytic._solve import _nan_gradient_unless, _warn_unconverged
 from jaxseep.contact import PowerLaw
 
@@ -302,16 +303,9 @@ def _solve(law: PowerLaw, patch: _Patch, theta):
             jax.hessian(lambda qq: _energy(law, patch, qq, y, theta))(q),
             jax.jacfwd(lambda yy: _equilibrium_residual(law, patch, q, yy, theta))(y))
         g, dg = jax.jvp(s_of, (q, y), (dq, jnp.ones_like(y)))
-        lo_new = jnp.where(g > 0, y, lo)
-        hi_new = jnp.where(g > 0, hi, y)
-        step = g / dg
-        y_newton = y - step
-        descending = (dg < 0) & jnp.isfinite(step)
-        small = descending & (jnp.abs(step) <= newton_tol * jnp.abs(y))
-        inside = descending & (y_newton > lo_new) & (y_newton < hi_new)
-        y_new = jnp.where(inside | small, y_newton, 0.5 * (lo_new + hi_new))
+        y_new, lo_new, hi_new, small, narrow = bracketed_newton_step(y, g, dg, lo, hi,
+                                                                     newton_tol, eps)
         q_new = q + dq * (y_new - y)
-        narrow = (hi_new - lo_new) <= 4.0 * eps * jnp.abs(y_new)
         return y_new, q_new, lo_new, hi_new, done | small | narrow | (g == 0), it + 1
 
     def cond(state):

@@ -27,6 +27,25 @@ def _float0_like(x):
     return np.zeros(jnp.shape(x), dtype=jax.dtypes.float0)
 
 
+def bracketed_newton_step(x, g, dg, lo, hi, newton_tol, eps):
+    """One step of the safeguarded Newton iteration on a residual ``g`` that decreases through
+    its root in ``[lo, hi]`` (``dg`` its derivative at ``x``): the bracket narrowed by the sign
+    of ``g``, then the Newton point if it lands strictly inside the new bracket (or is smaller
+    than ``newton_tol |x|``: converged, even if round-off puts it on the bracket's edge), else
+    the bracket's midpoint. Returns ``(x_new, lo_new, hi_new, step_small, width_small)``,
+    ``width_small`` when the bracket is within ``4 eps |x_new|``."""
+    lo_new = jnp.where(g > 0, x, lo)
+    hi_new = jnp.where(g > 0, hi, x)
+    step = g / dg
+    x_newton = x - step
+    descending = (dg < 0) & jnp.isfinite(step)
+    step_small = descending & (jnp.abs(step) <= newton_tol * jnp.abs(x))
+    inside = descending & (x_newton > lo_new) & (x_newton < hi_new)
+    x_new = jnp.where(inside | step_small, x_newton, 0.5 * (lo_new + hi_new))
+    width_small = (hi_new - lo_new) <= 4 * eps * jnp.abs(x_new)
+    return x_new, lo_new, hi_new, step_small, width_small
+
+
 def _solve(residual, bracket, theta):
     lo, hi, x0 = bracket(*theta)
     dtype = x0.dtype
@@ -39,17 +58,8 @@ def _solve(residual, bracket, theta):
     def body(state):
         x, lo, hi, done, it = state
         g, dg = jax.jvp(lambda z: residual(z, *theta), (x,), (jnp.ones_like(x),))
-        lo_new = jnp.where(g > 0, x, lo)
-        hi_new = jnp.where(g > 0, hi, x)
-        step = g / dg
-        x_newton = x - step
-        descending = (dg < 0) & jnp.isfinite(step)
-        # a Newton step below the tolerance has converged, even if round-off puts it on the
-        # bracket's edge; larger steps must land strictly inside the bracket, or we bisect
-        step_small = descending & (jnp.abs(step) <= newton_tol * jnp.abs(x))
-        inside = descending & (x_newton > lo_new) & (x_newton < hi_new)
-        x_new = jnp.where(inside | step_small, x_newton, 0.5 * (lo_new + hi_new))
-        width_small = (hi_new - lo_new) <= 4 * eps * jnp.abs(x_new)
+        x_new, lo_new, hi_new, step_small, width_small = bracketed_newton_step(
+            x, g, dg, lo, hi, newton_tol, eps)
         converged_now = step_small | width_small | (g == 0)
         x_new = jnp.where(g == 0, x, x_new)
         keep = done
