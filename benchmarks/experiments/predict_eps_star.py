@@ -14,7 +14,10 @@ fitted to ε*. The exact ε* it is checked against:
 
 The inverse: the kmp giving ε* = 0.5 on seed 0 (:func:`jaxseep.cell.predict.kmp_for_eps_star`)
 against ``jaxseep calibrate --target-eps 0.5`` (``--calibrate``: rerun here once, timed in the
-same run; otherwise the recorded ``results/proxies_calibrate_default.json``).
+same run; otherwise the recorded ``results/proxies_calibrate_default.json``). Timed as a
+newcomer runs them, each command in a fresh process with empty caches: ``jaxseep advise --cell 0
+--target-eps 0.5`` reading the shipped rest state, the same with ``--no-cache`` (one
+relaxation, compiled), and ``jaxseep calibrate --target-eps 0.5``.
 
 Stages: ``--exact`` (the held-out compressions, tens of minutes), then the default (rest states,
 predictions, the table, the inverse and its timing, the figure). Writes
@@ -83,38 +86,66 @@ def run_exact(seeds, ratios):
             print(json.dumps(row), flush=True)
 
 
-def _rest_cache():
-    from jaxseep.cell import cache_dir
-
-    d = cache_dir() / "predict_rest"
-    d.mkdir(parents=True, exist_ok=True)
-    return d
-
-
 def rest_of(seed, rest_ratio):
-    """The seed's :class:`RestState` at ``rest_ratio`` (one relaxation; cached outside the repo
-    by seed, ratio and the cell's recipe digest) and the relaxation's wall time [s] (0 when read
-    from the cache)."""
-    import dataclasses
+    """The seed's :class:`RestState` at ``rest_ratio`` (:func:`jaxseep.cell.predict.rest_state`:
+    the shipped rest, else the stored one, else one relaxation, stored) and the call's wall time
+    [s]."""
+    from jaxseep.cell import load_cell
+    from jaxseep.cell.predict import rest_state
 
-    import jax.numpy as jnp
-
-    from jaxseep.cell import CellConfig, load_cell
-    from jaxseep.cell.predict import RestState, rest_state
-    from jaxseep.contact import get_law
-
-    config = CellConfig()
-    path = _rest_cache() / f"rest-{config.digest()[:16]}-seed{seed}-{rest_ratio}.npz"
-    names = [f.name for f in dataclasses.fields(RestState) if f.name != "law"]
-    if path.exists():
-        z = np.load(path)
-        return RestState(**{n: jnp.asarray(z[n]) for n in names}, law=get_law(config.law)), 0.0
     cell = load_cell(seed)
     t0 = time.perf_counter()
     rest = rest_state(cell, rest_ratio)
-    wall = time.perf_counter() - t0
-    np.savez(path, **{n: np.asarray(getattr(rest, n)) for n in names})
-    return rest, wall
+    return rest, time.perf_counter() - t0
+
+
+def _cold_cli(argv, *, fresh_cache=True):
+    """Wall time [s] of ``python -m jaxseep ARGV`` in a new process with an empty jaxseep cache
+    (no compiled program, no stored rest state or cell but the shipped ones), and its JSON."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="jaxseep-cold-") as cache:
+        env = dict(os.environ, JAXSEEP_CACHE=cache) if fresh_cache else dict(os.environ)
+        env.pop("JAXSEEP_COMPILE_CACHE", None)
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "jaxseep", *argv], env=env, text=True,
+                              capture_output=True)
+        wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"jaxseep {' '.join(argv)}: exit {done.returncode}: "
+                           f"{done.stderr[-1500:]}")
+    return wall, json.loads(done.stdout)
+
+
+def cold_commands(calibrate: bool):
+    """The design question as a newcomer asks it, each in a fresh process with empty caches:
+    ``advise --cell 0 --target-eps 0.5`` with the shipped rest state, the same relaxing the
+    cell (``--no-cache``: what a cell of one's own costs), and, if ``calibrate``,
+    ``calibrate --target-eps 0.5`` (the simulation's answer), all timed in this run."""
+    import os
+
+    out = {"load_1min_before": os.getloadavg()[0]}
+    base = ["advise", "--cell", "0", "--target-eps", "0.5", "--json"]
+    for name, argv in (("advise_shipped_rest", base), ("advise_relaxing", base + ["--no-cache"])):
+        wall, res = _cold_cli(argv)
+        out[name] = dict(command="jaxseep " + " ".join(argv), wall_s=wall, kmp=res["kmp"],
+                         eps_star_predicted_at_kmp=res["eps_star_predicted_at_kmp"])
+        print(f"{name}: {wall:.1f} s, kmp {res['kmp']:.4f}", flush=True)
+    if calibrate:
+        argv = ["calibrate", "--target-eps", "0.5", "--json", "--quiet"]
+        wall, res = _cold_cli(argv)
+        out["calibrate"] = dict(command="jaxseep " + " ".join(argv), wall_s=wall,
+                                kmp=res.get("value"), eps_star=res.get("eps_star"),
+                                converged=res.get("converged"))
+        print(f"calibrate: {wall:.1f} s, kmp {res.get('value')}", flush=True)
+        for name in ("advise_shipped_rest", "advise_relaxing"):
+            out[name]["speedup_vs_calibrate"] = wall / out[name]["wall_s"]
+        out["kmp_relative_difference"] = out["advise_shipped_rest"]["kmp"] / res["value"] - 1.0
+    out["load_1min_after"] = os.getloadavg()[0]
+    return out
 
 
 def _exact_table():
@@ -181,6 +212,28 @@ def _group(name, seeds, ratios, pred, exact):
         exact_means_rise_at_every_step=bool(np.all(np.diff(em) > 0)))
 
 
+def paper_recipe_group(rest_ratio, curve):
+    """The same predictor (the drop's load path) on the ``paper`` recipe (docs/cell.md, "The
+    load-bearing cell"): each seed's rest with the recipe's cytoskeleton and cytoplasm
+    stiffness, against the recipe's exact ε* of ``results/paper_recipe.json``."""
+    import jax.numpy as jnp
+
+    from jaxseep.cell import load_cell, recipe
+    from jaxseep.cell.predict import rest_state
+
+    rc = recipe("paper")
+    table = json.loads((RESULTS / "paper_recipe.json").read_text())
+    seeds = table["seeds"]
+    exact = {(s, row["kmp_ratio"]): e for row in table["table"]
+             for s, e in zip(seeds, row["eps_star_all"])}
+    pred = {}
+    for s in seeds:
+        rest = rest_state(load_cell(s, rc.config), rest_ratio, theta=rc.theta_dict)
+        for r, e in zip(RATIOS, np.asarray(curve(rest, jnp.asarray(RATIOS)))):
+            pred[(s, r)] = float(e)
+    return _group("paper recipe, seeds 0-7 (the drop's load path)", seeds, RATIOS, pred, exact)
+
+
 def _slope(group, lo=0.0593, hi=0.0762):
     pr = {x["kmp_ratio"]: x for x in group["per_ratio"]}
     dl = math.log(hi / lo)
@@ -238,6 +291,7 @@ def predict_all(rest_ratio, heldout, do_calibrate):
     sensitivity = _group(f"shipped seeds 0-7, rest at {other}", SHIPPED, RATIOS, pred_other,
                          exact)
     shipped = _group("shipped seeds 0-7", SHIPPED, RATIOS, pred, exact)
+    paper = paper_recipe_group(rest_ratio, curve)
     held = _group(f"held-out seeds {heldout}", heldout, RATIOS, pred, exact) if heldout else None
     every = _group("all seeds", seeds, RATIOS, pred, exact)
     beyond = _group("beyond the table (seeds 0-3)", [0, 1, 2, 3], BEYOND, pred, exact)
@@ -258,25 +312,24 @@ def predict_all(rest_ratio, heldout, do_calibrate):
                  kmp=recorded["value"], eps_star=recorded["eps_star"],
                  wall_time_s=recorded["wall_time_s"], seed=recorded["seed"])
     rest_timing = None
-    if do_calibrate:
-        from jaxseep.calibrate import calibrate_eps_star
-        from jaxseep.cell import load_cell
-        from jaxseep.cell.predict import rest_state
+    cold = cold_commands(do_calibrate)
+    if cold.get("calibrate"):
+        c = cold["calibrate"]
+        calib = dict(source="jaxseep calibrate --target-eps 0.5, a fresh process, this run",
+                     kmp=c["kmp"], eps_star=c["eps_star"], wall_time_s=c["wall_s"], seed=0,
+                     converged=c["converged"])
+    from jaxseep.cell import load_cell
+    from jaxseep.cell.predict import rest_state
 
-        cell0 = load_cell(0)
-        walls_rest = []
-        for _ in range(2):  # the predictor's whole cost: its one relaxation, then the inverse
-            t0 = time.perf_counter()
-            rest_fresh = rest_state(cell0, rest_ratio)
-            kmp_fresh = float(kmp_for_eps_star(rest_fresh, 0.5)[0])
-            walls_rest.append(time.perf_counter() - t0)
-        rest_timing = dict(first_s=walls_rest[0], second_s=walls_rest[1],
-                           kmp_same_as_cached=kmp_fresh == float(kmp0))
+    cell0 = load_cell(0)
+    walls_rest = []
+    for _ in range(2):  # in this process: one relaxation (compiled at the first), the inverse
         t0 = time.perf_counter()
-        c = calibrate_eps_star(0.5, "kmp", cell=cell0)
-        calib = dict(source="rerun in this benchmark", kmp=c.value, eps_star=c.eps_star,
-                     wall_time_s=time.perf_counter() - t0, seed=0,
-                     evaluations=c.evaluations, converged=bool(c.converged))
+        rest_fresh = rest_state(cell0, rest_ratio, cache=False)
+        kmp_fresh = float(kmp_for_eps_star(rest_fresh, 0.5)[0])
+        walls_rest.append(time.perf_counter() - t0)
+    rest_timing = dict(first_s=walls_rest[0], second_s=walls_rest[1],
+                       kmp_same_as_stored=kmp_fresh == float(kmp0))
     fine = np.linspace(0.042, 0.16, 119)
     fine_curve = jax.jit(jax.vmap(lambda r: jnp.mean(jax.vmap(
         lambda rest: predict_eps_star(rest, r))(stack))))(jnp.asarray(fine))
@@ -295,12 +348,12 @@ def predict_all(rest_ratio, heldout, do_calibrate):
         speedup_with_relaxation=(None if rest_timing is None else dict(
             first=calib["wall_time_s"] / rest_timing["first_s"],
             second=calib["wall_time_s"] / rest_timing["second_s"])),
-        kmp_for_seed_mean_0_5=math.sqrt(lo * hi))
+        kmp_for_seed_mean_0_5=math.sqrt(lo * hi), cold_commands=cold)
     out = dict(
         description=__doc__.split("\n\n")[0].replace("\n", " "),
         rest_ratio=rest_ratio, ratios=list(RATIOS), beyond=list(BEYOND),
         targets=dict(mae_of_seed_means=0.05, kmp_relative=0.05, speedup=100),
-        shipped=shipped, heldout=held, all=every, beyond_table=beyond,
+        shipped=shipped, heldout=held, all=every, beyond_table=beyond, paper_recipe=paper,
         rest_at_other_ratio=sensitivity, seeping_probe_rank_at_rest=seeping_rank,
         slope_d_eps_d_ln_kmp_0593_0762=dict(shipped=_slope(shipped),
                                             all=_slope(every)),
@@ -311,7 +364,7 @@ def predict_all(rest_ratio, heldout, do_calibrate):
     path = write_json(NAME, out, directory=RESULTS)
     _figure(out)
     print(f"wrote {path}")
-    for g in (shipped, held, every, beyond, sensitivity):
+    for g in (shipped, held, every, beyond, sensitivity, paper):
         if g:
             print(f"{g['group']}: MAE of seed means {g['mae_of_seed_means']:.4f}, per run "
                   f"{g['mae_per_run']:.4f}; means pred "
