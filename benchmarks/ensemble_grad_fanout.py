@@ -13,11 +13,13 @@ Writes ``results/ensemble_grad_fanout.json``: the initialisation's wall time, ea
 wall time, the ratio, the load average around each call, and whether the numbers agree.
 ``--quick``: 4 seeds.
 
-``--sweep``: instead, ``jaxseep sweep --dem --seeds 4 --kmp-ratio 0.0593,0.0762`` (fanned out
-over the cores) against the same members one after another as a user would run them without
-it, ``jaxseep cell --seeds 4 --kmp-ratio R`` for each ratio (fresh processes, empty compilation
-caches, compilation included in both; the shipped seeds, no initialisation); the eight ε* must
-agree bit for bit. Writes ``results/sweep_vs_cell.json``.
+``--sweep``: instead, ``jaxseep sweep --dem --no-proxies --seeds 4 --kmp-ratio 0.0593,0.0762``
+(fanned out over the cores, each member one plain compression: the question is ε* alone)
+against the same members one after another as a user would run them without it, ``jaxseep cell
+--seeds 4 --kmp-ratio R`` for each ratio (fresh processes, empty compilation caches,
+compilation included in both; the shipped seeds, no initialisation); the eight ε* must agree
+bit for bit (``identical_eps_star``: the sweep's ``eps_star`` per member against the cell calls'
+``eps_star_all``). Writes ``results/sweep_vs_cell.json``.
 """
 
 from __future__ import annotations
@@ -115,12 +117,19 @@ def run_sweep(n_seeds: int = 4, ratios=(0.0593, 0.0762)):
         cell_eps[r] = res["eps_star_all"]
         log(f"cell --seeds {n_seeds} --kmp-ratio {r}: {wall:.1f} s")
     out["calls"]["cell_one_after_another"] = {"wall_s": t_cells, "load_1min_before_after": loads}
-    res, wall, load = _cli(["sweep", "--dem", "--seeds", str(n_seeds), "--kmp-ratio",
-                            ",".join(map(str, ratios)), "--json", "--quiet"], env)
-    log(f"sweep --dem: {wall:.1f} s")
-    out["calls"]["sweep_dem"] = {"wall_s": wall, "load_1min_before_after": load}
+    res, wall, load = _cli(["sweep", "--dem", "--no-proxies", "--seeds", str(n_seeds),
+                            "--kmp-ratio", ",".join(map(str, ratios)), "--json", "--quiet"],
+                           env)
+    log(f"sweep --dem --no-proxies: {wall:.1f} s")
+    out["calls"]["sweep_dem"] = {"wall_s": wall, "load_1min_before_after": load,
+                                 "workers": res["devices"]}
     out["speedup"] = t_cells / wall
     out["target_speedup"] = 1.6
+    swept = res["values"]["eps_star"]  # seed x ratio
+    out["identical_eps_star"] = all(
+        [row[j] for row in swept] == cell_eps[r] for j, r in enumerate(ratios))
+    if not out["identical_eps_star"]:
+        log(f"ε* differ: sweep {swept}, cell {cell_eps}")
     out["sweep_output"] = res
     out["cell_eps_star"] = {str(r): v for r, v in cell_eps.items()}
     out["machine"] = machine()
@@ -138,7 +147,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.sweep:
         out = run_sweep()
-        print(json.dumps({k: out[k] for k in ("speedup", "calls")}, indent=1))
+        print(json.dumps({k: out[k] for k in ("speedup", "identical_eps_star", "calls")},
+                         indent=1))
         return
     out = run(n_seeds=a.seeds, ratio=a.ratio, workers=a.workers, quick=a.quick)
     print(json.dumps({k: out[k] for k in ("speedup", "identical_numbers", "calls")}, indent=1))
