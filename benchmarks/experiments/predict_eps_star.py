@@ -99,7 +99,7 @@ def rest_of(seed, rest_ratio):
     return rest, time.perf_counter() - t0
 
 
-def _cold_cli(argv, *, fresh_cache=True):
+def _cold_cli(argv):
     """Wall time [s] of ``python -m jaxseep ARGV`` in a new process with an empty jaxseep cache
     (no compiled program, no stored rest state or cell but the shipped ones), and its JSON."""
     import os
@@ -108,7 +108,7 @@ def _cold_cli(argv, *, fresh_cache=True):
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="jaxseep-cold-") as cache:
-        env = dict(os.environ, JAXSEEP_CACHE=cache) if fresh_cache else dict(os.environ)
+        env = dict(os.environ, JAXSEEP_CACHE=cache)
         env.pop("JAXSEEP_COMPILE_CACHE", None)
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "jaxseep", *argv], env=env, text=True,
