@@ -113,12 +113,14 @@ _DIMS = {
     **dict.fromkeys(("plate_speed", "growth_rate"), "velocity"),
     **dict.fromkeys(("dashpot", "drag"), "damping"),
     "density": "density", "adhesion_k": "force/length", "cytoplasm_pressure": "force/length",
+    "cytoskeleton_k": "force/length",
     "load_rate": "force/time", "direction": "1", "dpi": "1/inch", "step": "percent", "step_percent": "percent",
     **dict.fromkeys(("cos_beta", "relative_error", "kmp_ratio", "rtol", "tol", "grad_step",
                      "target_eps", "eps_max", "elasticity", "step_gain", "max_gain", "loss",
                      "history", "ratios", "targets", "map_means", "map_rms", "verify_means",
                      "verify_eps", "verify_rms", "verify_max_dev", "surrogate_rms", "rms",
-                     "margin_max"), "1"),
+                     "margin_max", "friction", "tangential_ratio",
+                     "cytoskeleton_break_strain"), "1"),
 }
 
 #: Dimensions as unit strings. Analytic subcommands compute in the units of their inputs

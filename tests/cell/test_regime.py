@@ -292,3 +292,4 @@ def test_the_cli_echoes_the_paper_recipes_values_in_force():
     assert out["recipe_name"] == "paper"
     assert out["theta"] == recipe.theta_dict
     assert out["compression_terms"] == {"cytoskeleton_k": recipe.config.cytoskeleton_k}
+    assert out["units"]["compression_terms"] == {"cytoskeleton_k": "nN/um"}
