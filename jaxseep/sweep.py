@@ -360,9 +360,7 @@ def _cell_key(member) -> str:
 def _cell_key_exact(member) -> str:
     """The partial-table key of an exact-only member: :func:`_cell_key`'s fields and
     ``"run": "exact"``, so that no row of a proxies run stands for it (nor the reverse)."""
-    seed, ratio, config, protocol_kw = member
-    return json.dumps({"seed": seed, "kmp_ratio": ratio, "config": config.digest()[:16],
-                       "protocol": dict(protocol_kw), "run": "exact"}, sort_keys=True)
+    return json.dumps({**json.loads(_cell_key(member)), "run": "exact"}, sort_keys=True)
 
 
 def _cell_seed(member):

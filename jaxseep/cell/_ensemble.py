@@ -370,14 +370,12 @@ def _plain_member(cell, key, kmp_ratio, protocol, theta):
 
 
 def _plain_run_member(member) -> dict:
-    """One plain compression: ``(config, seed, ratio, theta items, protocol items)`` -> its
-    ``ε*``, status, diameter and :meth:`Compression.as_dict` (module level: a worker process
-    runs it)."""
-    from jaxseep.cell._table_fit import _cell
+    """One plain compression of a table member (:func:`member_compression`) -> its ``ε*``,
+    status, diameter and :meth:`Compression.as_dict` (module level: a worker process runs
+    it)."""
+    from jaxseep.cell._table_fit import member_compression
 
-    config, seed, ratio, theta, protocol = member
-    r = run_compression(_cell(int(seed), config), None if ratio is None else float(ratio),
-                        resolve_protocol(None, **dict(protocol)), theta=dict(theta) or None)
+    r = member_compression(member)
     return {"eps_star": r.eps_star, "status": r.status, "diameter": float(r.diameter),
             "run": r.as_dict()}
 

@@ -271,26 +271,14 @@ def load_rest(path, key: Optional[str] = None) -> RestState:
 
 
 def _stored_rest(key: str) -> Optional[RestState]:
-    import os
-    import warnings
-
-    from jaxseep.cell._store import data_dir
-    from jaxseep.dem.io import CheckpointError
+    from jaxseep.cell._store import data_dir, read_cache_entry
 
     name = _rest_name(key)
     shipped = data_dir() / name
     if shipped.exists():
         return load_rest(shipped, key)
-    cached = _rest_folder() / name
-    if cached.exists():
-        try:
-            return load_rest(cached, key)
-        except CheckpointError as err:
-            aside = cached.with_name(f"{cached.name}.{os.getpid()}.corrupt")
-            os.replace(cached, aside)
-            warnings.warn(f"{err}; moved it aside to {aside} and relaxing the cell again",
-                          UserWarning, stacklevel=3)
-    return None
+    return read_cache_entry(_rest_folder() / name, "relaxing the cell again",
+                            lambda path: load_rest(path, key), stacklevel=4)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,6 +331,14 @@ def _check_positive(name, value):
         raise ValueError(f"{name}: must be positive and finite, got {value!r}")
 
 
+def _check_non_negative(name, value):
+    if isinstance(value, jax.core.Tracer):
+        return
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr) & (arr >= 0)):
+        raise ValueError(f"{name}: must be non-negative and finite, got {value!r}")
+
+
 def _check_rest(rest):
     if not isinstance(rest, RestState):
         raise ValueError(f"rest: expected a jaxseep.cell.RestState (from rest_state), got "
@@ -382,11 +378,7 @@ def predict(rest: RestState, kmp_ratio=None, *, kmp=None, kmm=None, rm=None, rp=
         if value is not None:
             _check_positive(name, value)
     if rest_length is not None:
-        if not isinstance(rest_length, jax.core.Tracer):
-            arr = np.asarray(rest_length, dtype=float)
-            if not np.all(np.isfinite(arr) & (arr >= 0)):
-                raise ValueError(f"rest_length: must be non-negative and finite, got "
-                                 f"{rest_length!r}")
+        _check_non_negative("rest_length", rest_length)
     return _predict(rest, *_design_arrays(rest, kmp_ratio, kmp, kmm, rm, rp, rest_length))
 
 
@@ -483,12 +475,7 @@ def kmp_for_eps_star(rest: RestState, target_eps: float, *, lever: str = "kmp",
         raise ValueError(f"bracket: must be (lo, hi) with 0 < lo < hi, got {bracket!r}")
     fixed = {k: v for k, v in design.items() if k != lever}
     for name, value in fixed.items():  # refusals of the design, before any work
-        if name == "rest_length":
-            if not isinstance(value, jax.core.Tracer) and not np.all(
-                    np.isfinite(np.asarray(value, float)) & (np.asarray(value, float) >= 0)):
-                raise ValueError(f"rest_length: must be non-negative and finite, got {value!r}")
-        else:
-            _check_positive(name, value)
+        (_check_non_negative if name == "rest_length" else _check_positive)(name, value)
     args = _design_arrays(rest, None, *(fixed.get(n) for n in DESIGN_PARAMS))
     return _invert(rest, jnp.asarray(target_eps, rest.push.dtype), _LEVERS.index(lever),
                    jnp.log(jnp.asarray(lo, rest.push.dtype)),

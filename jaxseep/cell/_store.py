@@ -61,15 +61,11 @@ def load_cell(seed: int = 0, config: Optional[CellConfig] = None, *, cache: bool
         shipped = data_dir() / name
         if shipped.exists():
             return load_cell_file(shipped, config=config, seed=seed, dtype=dtype)
-        cached = cache_dir() / "cells" / name
-        if cached.exists():
-            try:
-                return load_cell_file(cached, config=config, seed=seed, dtype=dtype)
-            except CheckpointError as err:
-                aside = cached.with_name(f"{cached.name}.{os.getpid()}.corrupt")
-                os.replace(cached, aside)
-                warnings.warn(f"{err}; moved it aside to {aside} and regenerating the cell",
-                              UserWarning, stacklevel=2)
+        found = read_cache_entry(
+            cache_dir() / "cells" / name, "regenerating the cell",
+            lambda path: load_cell_file(path, config=config, seed=seed, dtype=dtype))
+        if found is not None:
+            return found
     cell = initialise_cell(seed, config, progress=progress, dtype=dtype)
     if cache:
         folder = cache_dir() / "cells"
@@ -79,6 +75,22 @@ def load_cell(seed: int = 0, config: Optional[CellConfig] = None, *, cache: bool
         except OSError:
             pass  # a read-only home: the cell is still returned
     return cell
+
+
+def read_cache_entry(path: Path, then: str, read, stacklevel: int = 3):
+    """``read(path)`` of an on-disk cache entry, or None if there is none; an entry that cannot
+    be read (:class:`CheckpointError`) is moved aside (``*.<pid>.corrupt``) with a
+    :class:`UserWarning` saying so and what happens ``then``, and None is returned."""
+    if not path.exists():
+        return None
+    try:
+        return read(path)
+    except CheckpointError as err:
+        aside = path.with_name(f"{path.name}.{os.getpid()}.corrupt")
+        os.replace(path, aside)
+        warnings.warn(f"{err}; moved it aside to {aside} and {then}", UserWarning,
+                      stacklevel=stacklevel)
+        return None
 
 
 def save_cell(path, cell) -> Path:

@@ -89,12 +89,18 @@ def _cell(seed: int, config: CellConfig) -> Cell:
     return load_cell(seed, config)
 
 
-def _table_member(member) -> dict:
-    """One exact compression: ``(config, seed, ratio, theta items, protocol items)`` -> its
-    ``ε*``, status and diameter (module level: a worker process runs it)."""
+def member_compression(member):
+    """The compression of a member ``(config, seed, ratio, theta items, protocol items)``: its
+    cell loaded by seed (once per process), :func:`jaxseep.cell.compress` at that point."""
     config, seed, ratio, theta, protocol = member
-    r = compress(_cell(int(seed), config), None if ratio is None else float(ratio),
-                 theta=dict(theta) or None, **dict(protocol))
+    return compress(_cell(int(seed), config), None if ratio is None else float(ratio),
+                    theta=dict(theta) or None, **dict(protocol))
+
+
+def _table_member(member) -> dict:
+    """One exact compression (:func:`member_compression`) -> its ``ε*``, status and diameter
+    (module level: a worker process runs it)."""
+    r = member_compression(member)
     return {"eps_star": r.eps_star, "status": r.status, "diameter": float(r.diameter)}
 
 
