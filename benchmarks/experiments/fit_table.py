@@ -3,7 +3,7 @@ parameters, ``k_cytoplasm`` and ``bond_rest`` (docs/cell.md, "Calibration to the
 table"), by :func:`jaxseep.cell.fit_table` on every core:
 
     python -m benchmarks.experiments.fit_table [--map-seeds 4] [--verify-seeds 8]
-        [--factors 0.5,1,2] [--recipe paper]
+        [--factors 0.5,1,2] [--recipe paper] [--objective max] [--corrections 2]
 
 Every run is appended to ``benchmarks/results/fit_table/runs.jsonl`` (a killed run resumes);
 writes ``benchmarks/results/fit_table.json`` (the map of the rms over the grid, the surrogate's
@@ -42,7 +42,12 @@ def plot(data: dict, path) -> None:
         for j, b in enumerate(g2):
             ax.text(b, a, f"{rms[i, j]:.3f}", ha="center", va="center", color="w", fontsize=8)
     ax.plot(data["path"][p2], data["path"][p1], "r.-", ms=3, lw=1, label="optimiser path")
-    ax.plot([data["fitted"][p2]], [data["fitted"][p1]], "r*", ms=12, label="surrogate's minimum")
+    ax.plot([data["fitted"][p2]], [data["fitted"][p1]], "r*", ms=12,
+            label="fitted (best verified point)")
+    if len(data.get("verified", [])) > 1:
+        ax.plot([v["point"][p2] for v in data["verified"]],
+                [v["point"][p1] for v in data["verified"]], "wx--", ms=7, lw=0.8,
+                label="verified points (first minimum, then corrections)")
     ax.set_xlabel(f"{p2} [µm]")
     ax.set_ylabel(f"{p1} [nN/µm²]")
     ax.legend(loc="lower left", fontsize=8)
@@ -72,6 +77,8 @@ def main(argv=None):
                     help="NAME=F,F,F;NAME=F,F,F (the grid of each parameter, times its value)")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--recipe", default="default")
+    ap.add_argument("--objective", choices=("rms", "max"), default="rms")
+    ap.add_argument("--corrections", type=int, default=0)
     args = ap.parse_args(argv)
 
     import jax
@@ -99,7 +106,7 @@ def main(argv=None):
     r = jc.fit_table(("k_cytoplasm", "bond_rest"), factors=factors,
                      map_seeds=tuple(range(args.map_seeds)),
                      verify_seeds=tuple(range(args.verify_seeds)), workers=args.workers,
-                     config=config,
+                     config=config, objective=args.objective, corrections=args.corrections,
                      table=str(work / "runs.jsonl"), progress=progress)
     data = r.as_dict()
     ref = results_dir() / "cell_eps_star.json"
@@ -114,7 +121,10 @@ def main(argv=None):
     data["recipe"] = args.recipe
     data["what"] = (f"k_cytoplasm and bond_rest of the {args.recipe} recipe fitted to the paper's "
                     "table: grid x map seeds, quadratic surrogate per ratio minimised by optax "
-                    "(Adam) in the box, exact eps* of the verification seeds at the minimum")
+                    f"(Adam) in the box ({r.objective} of the seed means' deviations), exact eps* "
+                    "of the verification seeds at the minimum"
+                    + (f", {args.corrections} correction(s) of the surrogate by the verified "
+                       "residual, the best verified point reported" if args.corrections else ""))
     data["protocol"] = {"plate_speed": 0.025, "eps_max": 0.7}
     data["wall_time_s"] = time.perf_counter() - t0  # of this call (a resumed fit: seconds)
     lines = [json.loads(x) for x in (work / "runs.jsonl").read_text().splitlines()[1:] if x]

@@ -7,8 +7,14 @@ site switches), so the objective is fitted through a *surrogate*: a full quadrat
 parameters per ratio, least-squares fitted to the seed means on a grid over a box (shared
 seeds: the same packings at every grid point), minimised by optax (Adam, projected on the box)
 from the grid's best point; then verified by the exact ``ε*`` of every verification seed at the
-minimum. The result holds the map of the rms over the grid (the achievable envelope, when the
-target is out of reach), the optimiser's path and every run's ``ε*``.
+minimum. The objective may instead be the largest deviation of a seed mean (``objective="max"``,
+the form of a ``± tol`` target; minimised through a smooth maximum). Each *correction* then
+adds to the surrogate the residual the verification measured at its minimum (verified seed
+means minus the surrogate there: a zeroth-order correction, which removes the map seeds' bias
+against the verification seeds and the surrogate's error at that point) and minimises again,
+verified again; the point reported is the verified one with the best objective. The result
+holds the map of the rms over the grid (the achievable envelope, when the target is out of
+reach), the optimiser's path, every verified point and every run's ``ε*``.
 
 Runs are independent members of :func:`jaxseep.distribute.run_members` (every core; a partial
 table makes an interrupted fit resume where it stopped).
@@ -19,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import json
 import math
 from typing import Dict, List, Optional, Sequence
 
@@ -36,6 +43,7 @@ __all__ = ["EnsembleFit", "fit_table", "FIT_PARAMS"]
 #: (docs/theory.md §2): the cytoplasm's contact stiffness [nN/µm^2], the membrane-wall one, the
 #: drag [nN s/µm] and the ring's rest gap ``bond_rest`` [µm] (the pre-tension of the ring).
 FIT_PARAMS = ("k_cytoplasm", "bond_rest", "k_membrane", "drag")
+_SMOOTH_MAX = 1e-3  # temperature of the smooth maximum of |deviation| (objective "max")
 
 
 @dataclasses.dataclass(frozen=True, repr=False)
@@ -53,6 +61,10 @@ class EnsembleFit(Result):
       ``verify_rms``, ``verify_max_dev`` (largest ``|mean - target|``); ``tol``;
       ``within_tol``: every seed mean within ``tol`` of its target; ``increasing``: the means
       rise with the ratio; ``diameter`` [µm]: the verification cells' mean height.
+    - ``objective``: ``"rms"`` or ``"max"``; ``verified``: every verified point in order (the
+      first minimum, then one per correction), each a dict with ``point`` (name -> value),
+      ``predicted`` (the corrected surrogate's means there), ``means`` (the verified seed
+      means), ``rms`` and ``max_dev``; ``fitted`` and ``verify_*`` are the best of them.
     - ``plain_runs``: compressions run (grid and verification).
     """
 
@@ -78,6 +90,8 @@ class EnsembleFit(Result):
     within_tol: bool
     increasing: bool
     diameter: float
+    objective: str
+    verified: list
     plain_runs: int
 
     def as_dict(self) -> dict:
@@ -105,8 +119,6 @@ def _table_member(member) -> dict:
 
 
 def _member_key(member) -> str:
-    import json
-
     config, seed, ratio, theta, protocol = member
     return json.dumps({"config": config.digest()[:16], "seed": seed, "kmp_ratio": ratio,
                        "theta": dict(theta), "protocol": dict(protocol)}, sort_keys=True)
@@ -133,7 +145,8 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
               config: Optional[CellConfig] = None, tol: float = 0.03, plate_speed: float = 0.025,
               eps_max: float = 0.7, dt: Optional[float] = None, workers=None,
               table: Optional[str] = None, optimizer_steps: int = 300,
-              learning_rate: float = 0.05, progress=None) -> EnsembleFit:
+              learning_rate: float = 0.05, objective: str = "rms", corrections: int = 0,
+              progress=None) -> EnsembleFit:
     """Fit ``params`` (two or more of :data:`FIT_PARAMS`) of the cell ``config`` (default: the
     default recipe) to the table (``ratios``, ``targets``; default the paper's,
     :data:`jaxseep.cell.PAPER_TABLE`) by the module's surrogate method: a grid of
@@ -144,7 +157,10 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
     ``plate_speed`` [µm/s], ``eps_max``, ``dt`` [s] as :func:`jaxseep.cell.compress`.
     ``workers``, ``table``: :func:`jaxseep.distribute.run_members` (``table``: a partial table
     to resume from). Cost: ``prod(len(factors)) len(map_seeds) len(ratios)`` plus
-    ``len(verify_seeds) len(ratios)`` plain runs. ``progress(done, total)`` after each run.
+    ``(1 + corrections) len(verify_seeds) len(ratios)`` plain runs. ``objective``: ``"rms"``
+    (of the seed means against the targets) or ``"max"`` (their largest deviation);
+    ``corrections``: verified re-minimisations of the surrogate corrected by the last
+    verification's residual (module docstring). ``progress(done, total)`` after each run.
     Raises ``ValueError`` naming the argument before any run."""
     import jax
     import jax.numpy as jnp
@@ -181,6 +197,10 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
                              f"got {seeds!r}")
     if not (isinstance(tol, (int, float)) and tol > 0):
         raise ValueError(f"tol: must be positive, got {tol!r}")
+    if objective not in ("rms", "max"):
+        raise ValueError(f"objective: 'rms' or 'max', got {objective!r}")
+    if not (isinstance(corrections, int) and corrections >= 0):
+        raise ValueError(f"corrections: a non-negative integer, got {corrections!r}")
     if not (isinstance(optimizer_steps, int) and optimizer_steps >= 1):
         raise ValueError(f"optimizer_steps: a positive integer, got {optimizer_steps!r}")
     config = CellConfig() if config is None else config
@@ -202,7 +222,7 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
         return (config, int(seed), float(ratio), theta, protocol)
 
     map_members = [member(s, r, pt) for pt in points for s in map_seeds for r in ratios]
-    total = len(map_members) + len(verify_seeds) * len(ratios)
+    total = len(map_members) + (1 + corrections) * len(verify_seeds) * len(ratios)
     count = {"n": 0}
 
     def tick(done, _):
@@ -225,35 +245,74 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
     hi = jnp.asarray([logf[n][-1] for n in params])
     coef_j, tgt_j = jnp.asarray(coef), jnp.asarray(tgt)
 
-    def surrogate_rms(zv):
-        pred = _features(zv, jnp) @ coef_j
-        return jnp.sqrt(jnp.mean((pred[0] - tgt_j) ** 2))
+    def surrogate(zv, offset):
+        return (_features(zv, jnp) @ coef_j)[0] + offset
 
+    def loss(zv, offset):
+        dev = surrogate(zv, offset) - tgt_j
+        if objective == "rms":
+            return jnp.sqrt(jnp.mean(dev ** 2))
+        return _SMOOTH_MAX * jax.nn.logsumexp(jnp.abs(dev) / _SMOOTH_MAX)
+
+    def score(dev):
+        dev = np.asarray(dev)
+        return float(np.sqrt(np.mean(dev ** 2)) if objective == "rms" else np.abs(dev).max())
+
+    value_and_grad = jax.jit(jax.value_and_grad(loss))
+    surrogate_j = jax.jit(surrogate)
     opt = optax.adam(learning_rate)
+
+    def minimise(z0, offset):
+        zv, state, path = jnp.asarray(z0), opt.init(jnp.asarray(z0)), []
+        for _ in range(optimizer_steps):
+            val, g = value_and_grad(zv, offset)
+            path.append((zv, float(val) if objective == "rms"
+                         else score(np.asarray(surrogate_j(zv, offset)) - tgt)))
+            upd, state = opt.update(g, state, zv)
+            zv = jnp.clip(optax.apply_updates(zv, upd), lo, hi)
+        return min(path, key=lambda p: p[1])[0], path
+
+    def values(zv):
+        return {n: float(base[n] * math.exp(float(zv[i]))) for i, n in enumerate(params)}
+
     k_best = int(np.argmin(rms))
     grid_best = {**{n: float(grid[n][k]) for n, k in zip(params, points[k_best])},
                  "rms": float(rms[k_best])}
-    zv = jnp.asarray(z[k_best])
-    state = opt.init(zv)
-    value_and_grad = jax.jit(jax.value_and_grad(surrogate_rms))
-    path = []
-    for _ in range(optimizer_steps):
-        val, g = value_and_grad(zv)
-        path.append({**{n: float(base[n] * math.exp(float(zv[i]))) for i, n in enumerate(params)},
-                     "rms": float(val)})
-        upd, state = opt.update(g, state, zv)
-        zv = jnp.clip(optax.apply_updates(zv, upd), lo, hi)
-    best = min(path, key=lambda p: p["rms"])
-    fitted = {n: best[n] for n in params}
+    offset = jnp.zeros(len(ratios))
+    z_fit, steps = minimise(z[k_best], offset)
+    path = [{**values(zv), objective: val} for zv, val in steps]
     path = path[:: max(1, len(path) // 50)] + [path[-1]]
+    first_rms = (min(val for _, val in steps) if objective == "rms" else
+                 float(np.sqrt(np.mean((np.asarray(surrogate_j(z_fit, offset)) - tgt) ** 2))))
 
-    theta = tuple((n, float(fitted[n])) for n in params)
-    vrows = run_members(_table_member,
-                        [(config, int(s), float(r), theta, protocol)
-                         for s in verify_seeds for r in ratios],
-                        workers=workers, table=table, key=_member_key, progress=tick)
-    veps = np.array([_eps_value(r, eps_max) for r in vrows], float).reshape(
-        len(verify_seeds), len(ratios))
+    verified, vruns = [], []
+    for k in range(1 + corrections):
+        if k:
+            offset = jnp.asarray(verified[-1]["means"]) - surrogate_j(z_fit, jnp.zeros_like(offset))
+            z_fit, _ = minimise(z_fit, offset)
+        point = values(z_fit)
+        theta = tuple((n, point[n]) for n in params)
+        vrows = run_members(_table_member,
+                            [(config, int(s), float(r), theta, protocol)
+                             for s in verify_seeds for r in ratios],
+                            workers=workers, table=table, key=_member_key, progress=tick)
+        count["n"] += len(vrows)
+        veps = np.array([_eps_value(r, eps_max) for r in vrows], float).reshape(
+            len(verify_seeds), len(ratios))
+        vmeans = veps.mean(axis=0)
+        verified.append({"point": point,
+                         "predicted": np.asarray(surrogate_j(z_fit, offset)).tolist(),
+                         "means": vmeans.tolist(),
+                         "rms": float(np.sqrt(np.mean((vmeans - tgt) ** 2))),
+                         "max_dev": float(np.abs(vmeans - tgt).max())})
+        vruns.append((veps, vrows))
+        if k < corrections and len({json.dumps(v["point"], sort_keys=True)
+                                    for v in verified}) < len(verified):
+            break  # the corrected minimum is a point verified already
+    k_best = min(range(len(verified)),
+                 key=lambda k: verified[k]["rms" if objective == "rms" else "max_dev"])
+    fitted = verified[k_best]["point"]
+    veps, vrows = vruns[k_best]
     vmeans = veps.mean(axis=0)
     dev = np.abs(vmeans - tgt)
     return EnsembleFit(
@@ -261,11 +320,12 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
         map_seeds=[int(s) for s in map_seeds], verify_seeds=[int(s) for s in verify_seeds],
         eps_max=float(eps_max), map_means=means.reshape(shape + (len(ratios),)).tolist(),
         map_rms=rms.reshape(shape).tolist(), grid_best=grid_best, fitted=fitted,
-        surrogate_rms=float(best["rms"]),
+        surrogate_rms=first_rms,
         path={k: [p[k] for p in path] for k in path[0]},
         verify_eps=veps.tolist(), verify_means=vmeans.tolist(),
         verify_rms=float(np.sqrt(np.mean((vmeans - tgt) ** 2))),
         verify_max_dev=float(dev.max()), tol=float(tol), within_tol=bool(np.all(dev <= tol)),
         increasing=bool(np.all(np.diff(vmeans[np.argsort(ratios)]) > 0)),
         diameter=float(np.mean([r["diameter"] for r in vrows])),
-        plain_runs=len(map_members) + len(vrows))
+        objective=objective, verified=verified,
+        plain_runs=len(map_members) + sum(len(r) for _, r in vruns))

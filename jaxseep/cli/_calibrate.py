@@ -30,7 +30,8 @@ def _calibrate(args) -> int:
 #: The options each mode uses; every other option given is refused naming the mode.
 _ANALYTIC = ("kmp", "kmm", "rm", "rp", "law", "pore")
 _DEM = ("kmp_ratio", "seed", "small", "window", "max_steps")
-_FIT = ("params", "factors", "map_seeds", "verify_seeds", "workers", "table")
+_FIT = ("params", "factors", "map_seeds", "verify_seeds", "workers", "table", "objective",
+        "corrections")
 
 
 def _calibrate_any(args) -> int:
@@ -178,6 +179,8 @@ def _fit_table(args) -> int:
             raise ValueError(f"{opt}: from 1 to 64 seeds, got {n}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers: a positive integer, got {args.workers}")
+    if not 0 <= args.corrections <= 10:
+        raise ValueError(f"--corrections: from 0 to 10, got {args.corrections}")
     tol = 0.03 if args.tol is None else args.tol
     if args.small:
         raise ValueError("--fit-table fits the default cell (the paper's), not --small")
@@ -194,7 +197,9 @@ def _fit_table(args) -> int:
         r = fit_table(names, factors=factors, map_seeds=tuple(range(args.map_seeds)),
                       verify_seeds=tuple(range(args.verify_seeds)), config=config, tol=tol,
                       plate_speed=args.plate_speed, dt=args.dt, workers=args.workers,
-                      table=args.table, progress=lambda d, t: bar("fit-table runs ", d, t))
+                      table=args.table, objective=args.objective,
+                      corrections=args.corrections,
+                      progress=lambda d, t: bar("fit-table runs ", d, t))
     finally:
         bar.close()
     out = r.as_dict()
@@ -206,7 +211,8 @@ def _fit_table(args) -> int:
                           files=[args.table] if args.table else []))
         return 0
     fitted = ", ".join(f"{n} = {v:.4g}" for n, v in r.fitted.items())
-    print(f"fitted {fitted} (surrogate rms {r.surrogate_rms:.4f}); exact ε* over "
+    best_of = f", the best of {len(r.verified)} verified points" if len(r.verified) > 1 else ""
+    print(f"fitted {fitted} (surrogate rms {r.surrogate_rms:.4f}{best_of}); exact ε* over "
           f"{len(r.verify_seeds)} seeds: rms {r.verify_rms:.4f}, largest deviation "
           f"{r.verify_max_dev:.4f} ({'within' if r.within_tol else 'NOT within'} ±{tol:g}), "
           f"means {'rise' if r.increasing else 'do not rise'} with kmp/kmm; "
@@ -265,6 +271,12 @@ def register(subparsers) -> None:
                      help="seeds 0..N-1 run at every grid point (default 2)")
     fit.add_argument("--verify-seeds", type=int, default=8, metavar="N",
                      help="seeds 0..N-1 run at the fitted values (default 8)")
+    fit.add_argument("--objective", choices=("rms", "max"), default="rms",
+                     help="what the fit minimises: the rms of the seed means' deviations from "
+                     "the table, or the largest (default rms)")
+    fit.add_argument("--corrections", type=int, default=0, metavar="N",
+                     help="re-minimise the surrogate N times, each corrected by the last "
+                     "verification's residual and verified again (default 0)")
     fit.add_argument("--workers", type=int, default=None,
                      help="worker processes (default: the cores)")
     fit.add_argument("--table", default=None, metavar="FILE",

@@ -96,6 +96,7 @@ def test_bad_arguments_are_refused_before_any_run(kw, name, monkeypatch):
                                        (["--factors", "kmp=1,2,3;bond_rest=1,2,3"],
                                         "--factors"),
                                        (["--map-seeds", "0"], "--map-seeds"),
+                                       (["--corrections", "-1"], "--corrections"),
                                        (["--small"], "--small")])
 def test_the_cli_refuses_bad_fit_options_in_one_line(argv, name, capsys):
     code = main(["calibrate", "--fit-table", *argv])
@@ -118,3 +119,78 @@ def test_the_cli_fit_reports_the_envelope_and_the_map(monkeypatch, capsys, fitte
 
 def test_the_default_recipe_is_the_config_as_it_is():
     assert jc.recipe("default").theta == () and jc.recipe("default").config == jc.CellConfig()
+
+
+def _synthetic_fit(monkeypatch, objective, corrections, bias=0.02):
+    """fit_table over a synthetic ε*: quadratic in the log parameters (the surrogate is exact on
+    the map seed), the map seed 0 biased by ``-bias`` against the verification seeds (the bias a
+    zeroth-order correction must remove). No compression runs."""
+    import jaxseep.cell._table_fit as tf
+
+    small = jc.CellConfig.small()
+    cfg, _, p0, s0 = tf.prepare(jc.load_cell(0, small), RATIOS2[0], None, None)
+    base = dict(zip(("k_cytoplasm", "bond_rest"),
+                    (float(v) for v in tf.point_values(p0, s0, cfg.n_membrane,
+                                                       ("k_cytoplasm", "bond_rest")))))
+
+    def truth(seed, ratio, theta):
+        a = math.log(theta.get("k_cytoplasm", base["k_cytoplasm"]) / base["k_cytoplasm"])
+        b = math.log(theta.get("bond_rest", base["bond_rest"]) / base["bond_rest"])
+        slope = 1.0 if ratio == RATIOS2[0] else 2.0
+        return (0.4 + 0.3 * slope * a - 0.1 * b + 0.5 * a * a + 0.2 * b * b
+                + (-bias if seed == 0 else bias * (seed - 1)))
+
+    def member(m):
+        config, seed, ratio, theta, protocol = m
+        return {"eps_star": truth(seed, ratio, dict(theta)), "status": "seeped",
+                "diameter": 16.0}
+
+    monkeypatch.setattr(tf, "_table_member", member)
+    r = jc.fit_table(("k_cytoplasm", "bond_rest"), factors=(0.8, 1.0, 1.25), ratios=RATIOS2,
+                     targets=TARGETS2, map_seeds=(0,), verify_seeds=(1, 2), config=small,
+                     workers=1, objective=objective, corrections=corrections,
+                     optimizer_steps=400, **KW)
+    return r, truth
+
+
+RATIOS2, TARGETS2 = (0.0593, 0.0762), (0.40, 0.48)
+
+
+def test_a_correction_by_the_verified_residual_removes_the_map_seeds_bias(monkeypatch):
+    r, truth = _synthetic_fit(monkeypatch, "max", corrections=2)
+    first, second = r.verified[0], r.verified[1]
+    # the surrogate is exact on seed 0: its prediction misses the verification by the bias
+    np.testing.assert_allclose(np.asarray(first["means"]) - first["predicted"], 0.02 + 0.01,
+                               atol=1e-9)
+    # corrected by that residual it predicts the verified means of the next point exactly
+    np.testing.assert_allclose(second["predicted"], second["means"], atol=1e-9)
+    assert second["max_dev"] < first["max_dev"]
+    # and that point is the minimax of the verified means (a brute-force search in the box)
+    lo, hi = math.log(0.8), math.log(1.25)
+    grid = np.linspace(lo, hi, 201)
+    best = min(max(abs(np.mean([truth(s, q, {"k_cytoplasm": r.base["k_cytoplasm"] * math.exp(a),
+                                              "bond_rest": r.base["bond_rest"] * math.exp(b)})
+                                 for s in (1, 2)]) - t) for q, t in zip(RATIOS2, TARGETS2))
+               for a in grid for b in grid)
+    assert second["max_dev"] == pytest.approx(best, abs=2e-3)
+    # the reported point is the best verified one, its runs the ones reported
+    k = int(np.argmin([v["max_dev"] for v in r.verified]))
+    assert r.fitted == r.verified[k]["point"] and r.verify_max_dev == r.verified[k]["max_dev"]
+    assert r.objective == "max" and r.plain_runs == 9 * 2 + 2 * 2 * len(r.verified)
+
+
+def test_without_corrections_the_rms_fit_verifies_one_point(monkeypatch):
+    r, _ = _synthetic_fit(monkeypatch, "rms", corrections=0)
+    assert len(r.verified) == 1 and r.fitted == r.verified[0]["point"]
+    assert r.surrogate_rms == pytest.approx(min(r.path["rms"]), rel=1e-12)
+    assert r.verify_rms == pytest.approx(r.verified[0]["rms"], rel=1e-12)
+
+
+@pytest.mark.parametrize("kw,name", [(dict(objective="mean"), "objective"),
+                                     (dict(corrections=-1), "corrections")])
+def test_a_bad_objective_or_correction_count_is_refused(kw, name, monkeypatch):
+    import jaxseep.cell._table_fit as tf
+
+    monkeypatch.setattr(tf, "load_cell", lambda *a, **k: pytest.fail("work started"))
+    with pytest.raises(ValueError, match=name):
+        jc.fit_table(("k_cytoplasm", "bond_rest"), ratios=RATIOS, targets=TARGETS, **kw)
