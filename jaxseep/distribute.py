@@ -454,7 +454,12 @@ class Workers:
             return str(jax.config.jax_compilation_cache_dir)
         return _session_cache()
 
-    def start(self) -> "Workers":
+    def start(self, wait: bool = True) -> "Workers":
+        """Spawn the workers (nothing if they run). ``wait``: return once every worker has
+        imported jax and answered (a :class:`RuntimeError` after ``start_timeout`` s);
+        ``False``: return at once, so the caller's own preparation overlaps the workers'
+        start (members sent meanwhile wait in their queues; a worker that dies starting is
+        a :class:`WorkerLost` in :meth:`map`)."""
         if self._procs:
             return self
         import multiprocessing as mp
@@ -474,7 +479,7 @@ class Workers:
                 p.start()
                 self._procs.append(p)
                 self._tasks.append(q)
-            for _ in range(self.n):
+            for _ in range(self.n if wait else 0):
                 self._get(self.start_timeout)
         except BaseException:
             self.terminate()

@@ -99,6 +99,22 @@ def test_workers_return_the_serial_results_in_member_order():
     assert got == [math.sqrt(m) for m in members]  # bit for bit, in order
 
 
+def test_a_pool_started_without_waiting_answers_members_sent_while_it_starts():
+    import math
+
+    from jaxseep.distribute import Workers
+
+    with Workers(2, compilation_cache=False) as pool:
+        get = pool._get
+        pool._get = lambda *a, **k: pytest.fail("start(wait=False) waited for an answer")
+        pool.start(wait=False)
+        pool._get = get
+        assert len(pool._procs) == 2 and all(p.is_alive() for p in pool._procs)
+        got = pool.map(math.sqrt, [4.0, 9.0, 2.0])  # sent before any worker answered
+        again = pool.map(math.sqrt, [16.0])  # the ready answers are not taken for results
+    assert got == [2.0, 3.0, math.sqrt(2.0)] and again == [4.0]
+
+
 def test_a_failing_member_raises_naming_it():
     import math
 

@@ -276,6 +276,13 @@ def _compress(args) -> int:
     fan_out = (bool(wrt) and args.estimator in ("fd", "spsa") and args.workers != 1
                and file_cell is None and not observers and not args.checkpoint
                and not args.out)
+    pool = None
+    if fan_out:
+        from jaxseep.distribute import Workers, default_workers
+
+        n_workers = default_workers() if args.workers is None else args.workers
+        if n_workers > 1:  # started now: the workers import jax while the cells load here
+            pool = Workers(n_workers).start(wait=False)
     try:
         for s in seeds:
             label = f"seed {s}: " if len(seeds) > 1 else ""
@@ -296,10 +303,15 @@ def _compress(args) -> int:
                                    rel_step=args.grad_step, check_plateau=args.plateau,
                                    n_fd=args.fd_seeds,
                                    base=None if fan_out else results, progress=bar,
-                                   protocol=protocol, workers=args.workers)
+                                   protocol=protocol,
+                                   workers=pool if pool is not None else args.workers)
             if fan_out:
                 results = [_RunRecord(d) for d in eg.base_runs]
+        if pool is not None:
+            pool.close()
     finally:
+        if pool is not None:
+            pool.terminate()  # after close: nothing left; on an error or Ctrl-C: stop them
         bar.close()
     wall = process_seconds()  # the wait: start-up, loading and compiling included
     first = results[0]
