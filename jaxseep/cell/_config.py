@@ -54,8 +54,8 @@ _UNBREAKABLE = 1.0e6
 #: the cytoskeleton's bond spring [nN/µm], and the compression's cytoplasm-cytoplasm contact
 #: stiffness [nN/µm^2] and ring-spring rest length [µm], the minimum of
 #: :func:`jaxseep.cell.fit_table` over those two (benchmarks/results/fit_table_paper.json).
-_PAPER = {"cytoskeleton_k": 0.03, "k_cytoplasm": 0.30393506688205174,
-          "bond_rest": 0.03567372578749981}
+_PAPER = {"cytoskeleton_k": 0.03, "k_cytoplasm": 0.3100230281349769,
+          "bond_rest": 0.03923029225595226}
 
 FORMAT = 1  #: version of the cell recipe and files (part of every digest)
 _FAR = 1.0e4  # µm: position of a boundary that is switched off
