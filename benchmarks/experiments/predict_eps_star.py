@@ -234,6 +234,28 @@ def paper_recipe_group(rest_ratio, curve):
     return _group("paper recipe, seeds 0-7 (the drop's load path)", seeds, RATIOS, pred, exact)
 
 
+def paper_only(rest_ratio):
+    """The stored results with the ``paper_recipe`` group recomputed (the same predictor and
+    rest ratio; the other groups and the timings kept, said in ``paper_recipe_refreshed``)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks._common import machine, write_json
+    from jaxseep.cell.predict import predict_eps_star
+
+    data = json.loads((RESULTS / f"{NAME}.json").read_text())
+    if abs(float(data.get("rest_ratio", rest_ratio)) - rest_ratio) > 1e-12:
+        raise SystemExit(f"--rest-ratio {rest_ratio} is not the stored run's "
+                         f"{data['rest_ratio']}")
+    curve = jax.jit(jax.vmap(predict_eps_star, in_axes=(None, 0)))
+    data["paper_recipe"] = paper_recipe_group(rest_ratio, curve)
+    data["paper_recipe_refreshed"] = {
+        "what": "the paper recipe's group recomputed alone after results/paper_recipe.json "
+                "changed (the other groups and timings are those of the machine above)",
+        "machine": machine()}
+    write_json(NAME, data, directory=RESULTS)
+
+
 def _slope(group, lo=0.0593, hi=0.0762):
     pr = {x["kmp_ratio"]: x for x in group["per_ratio"]}
     dl = math.log(hi / lo)
@@ -430,7 +452,13 @@ def main(argv=None):
                     help="kmp/kmm of the one relaxation per seed (default 0.0762)")
     ap.add_argument("--calibrate", action="store_true",
                     help="rerun calibrate --target-eps 0.5 on seed 0 once, timed here")
+    ap.add_argument("--paper-only", action="store_true",
+                    help="recompute only the paper recipe's group (after paper_recipe.json "
+                    "changed) into the stored results, the rest kept as it is")
     args = ap.parse_args(argv)
+    if args.paper_only:
+        paper_only(args.rest_ratio)
+        return 0
     if args.exact:
         run_exact(args.heldout, RATIOS)
         return 0
