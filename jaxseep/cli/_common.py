@@ -535,6 +535,7 @@ def missing_cells(seeds, config, cache: bool = True) -> list:
 
     if not cache:
         return list(seeds)
+    config = config.packing()  # a recipe's compression-time terms load its packing's cells
     folders = (data_dir(), cache_dir() / "cells")
     return [s for s in seeds if not any((f / cache_name(config, s)).exists() for f in folders)]
 
@@ -548,7 +549,7 @@ def init_message(seeds, config, cache: bool = True, stream=None) -> list:
     missing = missing_cells(seeds, config, cache)
     if not missing:
         return missing
-    default = config.digest() == CellConfig().digest()
+    default = config.packing().digest() == CellConfig().digest()
     steps = (config.growth_time + config.relax_time + config.settle_time) / config.dt
     particles = config.n_membrane + 2 * config.n_cytoplasm  # the cytoplasm divides once
     # measured: the default 2D cells 5.6-17.6 s each (benchmarks/results/cell_data.json); the

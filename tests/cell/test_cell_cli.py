@@ -106,3 +106,21 @@ def test_grad_text_names_the_proxys_derivative_apart_from_eps_stars():
                        "grad_window": 2, "grad_wall_time_s": 3.0})
     assert "dε_proxy/dkmp = 0.293" in text and "dε_proxy/dRm = 1.5" in text
     assert "dε*/" not in text and "dε/" not in text
+
+
+def test_a_recipe_on_the_default_packings_announces_no_initialisation(tmp_path, monkeypatch):
+    """``--recipe paper`` compresses the shipped default packings: no seed 0-7 is missing, an
+    unshipped seed is announced once (the message names the shipped seeds)."""
+    import io
+
+    from jaxseep import cell as jc
+    from jaxseep.cli._common import init_message, missing_cells
+
+    monkeypatch.setenv("JAXSEEP_CACHE", str(tmp_path / "cache"))  # only the shipped cells
+    config = jc.recipe("paper").config
+    assert config != config.packing()
+    assert missing_cells(range(8), config) == []
+    err = io.StringIO()
+    assert init_message(range(8), config, stream=err) == [] and err.getvalue() == ""
+    assert init_message([0, 40], config, stream=err) == [40]
+    assert "shipped: seeds 0-7" in err.getvalue()
