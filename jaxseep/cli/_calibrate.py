@@ -31,7 +31,7 @@ def _calibrate(args) -> int:
 _ANALYTIC = ("kmp", "kmm", "rm", "rp", "law", "pore")
 _DEM = ("kmp_ratio", "seed", "small", "window", "max_steps")
 _FIT = ("params", "factors", "map_seeds", "verify_seeds", "workers", "table", "objective",
-        "corrections")
+        "corrections", "recipe")
 
 
 def _calibrate_any(args) -> int:
@@ -183,12 +183,12 @@ def _fit_table(args) -> int:
         raise ValueError(f"--corrections: from 0 to 10, got {args.corrections}")
     tol = 0.03 if args.tol is None else args.tol
     if args.small:
-        raise ValueError("--fit-table fits the default cell (the paper's), not --small")
+        raise ValueError("--fit-table fits a recipe's full cell (--recipe), not --small")
     if args.table:
         check_output_file(args.table, "--table")
-    from jaxseep.cell import CellConfig, fit_table
+    from jaxseep.cell import fit_table, recipe
 
-    config = CellConfig()
+    config = recipe(args.recipe).config  # the factors count from its packing's values
     cell_protocol(config, plate_speed=args.plate_speed, dt=args.dt)
     init_message(sorted(set(range(args.map_seeds)) | set(range(args.verify_seeds))), config)
     bar = make_progress(args)
@@ -224,6 +224,7 @@ def _fit_table(args) -> int:
 
 def register(subparsers) -> None:
     from jaxseep.cli._analytic import add_params_arguments
+    from jaxseep.cli._cell import RECIPE_NAMES
 
     p = subparsers.add_parser(
         "calibrate",
@@ -271,6 +272,9 @@ def register(subparsers) -> None:
                      help="seeds 0..N-1 run at every grid point (default 2)")
     fit.add_argument("--verify-seeds", type=int, default=8, metavar="N",
                      help="seeds 0..N-1 run at the fitted values (default 8)")
+    fit.add_argument("--recipe", default="default", choices=RECIPE_NAMES,
+                     help="the recipe whose packings and compression terms are fitted (default "
+                     "default); the factors count from its packing's values")
     fit.add_argument("--objective", choices=("rms", "max"), default="rms",
                      help="what the fit minimises: the rms of the seed means' deviations from "
                      "the table, or the largest (default rms)")

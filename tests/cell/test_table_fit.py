@@ -194,3 +194,23 @@ def test_a_bad_objective_or_correction_count_is_refused(kw, name, monkeypatch):
     monkeypatch.setattr(tf, "load_cell", lambda *a, **k: pytest.fail("work started"))
     with pytest.raises(ValueError, match=name):
         jc.fit_table(("k_cytoplasm", "bond_rest"), ratios=RATIOS, targets=TARGETS, **kw)
+
+
+def test_the_cli_fits_the_recipe_it_is_given_with_the_objective_and_corrections(
+        monkeypatch, capsys, fitted):
+    r, _ = fitted
+    import jaxseep.cell as cell_pkg
+
+    seen = {}
+
+    def fake(*a, **k):
+        seen.update(k)
+        return r
+
+    monkeypatch.setattr(cell_pkg, "fit_table", fake)
+    code = main(["calibrate", "--fit-table", "--recipe", "paper", "--objective", "max",
+                 "--corrections", "2", "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and seen["config"] == jc.recipe("paper").config
+    assert seen["objective"] == "max" and seen["corrections"] == 2
+    assert out["inputs"]["recipe"] == "paper"
