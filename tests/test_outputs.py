@@ -272,7 +272,11 @@ def test_a_full_disk_keeps_the_earlier_set_and_is_one_line(small_disk):
 # --- SIGTERM and SIGINT ------------------------------------------------------------------------
 
 WATCHED = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
+    # Ctrl-C as from a terminal: a background job inherits it ignored (and the watchdog leaves
+    # an ignored signal ignored), a thread's blocked mask is inherited too
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     from jaxseep.cli._common import interrupt_watchdog
     from jaxseep.cli._outputs import lock_folder, locks_held
     with interrupt_watchdog(), locks_held():
