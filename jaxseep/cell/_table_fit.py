@@ -55,8 +55,10 @@ class EnsembleFit(Result):
     - ``map_means``: the seed mean of ``ε*`` per grid point and ratio (shape ``grid sizes +
       (ratios,)``; a run that held counts as ``eps_max``, one that seeped before the
       compression as 0); ``map_rms``: the rms of ``map_means - targets`` per grid point.
-    - ``fitted``: name -> value at the surrogate's minimum; ``surrogate_rms`` there;
-      ``path``: the optimiser's iterates (name -> values, ``"rms"`` -> the surrogate's rms).
+    - ``fitted``: name -> value at the best verified point; ``surrogate_rms``: the rms of the
+      uncorrected surrogate at its first minimum;
+      ``path``: the first minimisation's iterates (name -> values, and the objective's name,
+      ``"rms"`` or ``"max"``, -> the surrogate's value of it).
     - ``verify_eps``: ``[seed][ratio]`` exact ``ε*`` at ``fitted``; ``verify_means``,
       ``verify_rms``, ``verify_max_dev`` (largest ``|mean - target|``); ``tol``;
       ``within_tol``: every seed mean within ``tol`` of its target; ``increasing``: the means
