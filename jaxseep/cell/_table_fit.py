@@ -256,9 +256,9 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
             return jnp.sqrt(jnp.mean(dev ** 2))
         return _SMOOTH_MAX * jax.nn.logsumexp(jnp.abs(dev) / _SMOOTH_MAX)
 
-    def score(dev):
-        dev = np.asarray(dev)
-        return float(np.sqrt(np.mean(dev ** 2)) if objective == "rms" else np.abs(dev).max())
+    def rms_max(means):
+        dev = np.asarray(means) - tgt
+        return float(np.sqrt(np.mean(dev ** 2))), float(np.abs(dev).max())
 
     value_and_grad = jax.jit(jax.value_and_grad(loss))
     surrogate_j = jax.jit(surrogate)
@@ -269,7 +269,7 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
         for _ in range(optimizer_steps):
             val, g = value_and_grad(zv, offset)
             path.append((zv, float(val) if objective == "rms"
-                         else score(np.asarray(surrogate_j(zv, offset)) - tgt)))
+                         else rms_max(surrogate_j(zv, offset))[1]))
             upd, state = opt.update(g, state, zv)
             zv = jnp.clip(optax.apply_updates(zv, upd), lo, hi)
         return min(path, key=lambda p: p[1])[0], path
@@ -284,13 +284,13 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
     z_fit, steps = minimise(z[k_best], offset)
     path = [{**values(zv), objective: val} for zv, val in steps]
     path = path[:: max(1, len(path) // 50)] + [path[-1]]
-    first_rms = (min(val for _, val in steps) if objective == "rms" else
-                 float(np.sqrt(np.mean((np.asarray(surrogate_j(z_fit, offset)) - tgt) ** 2))))
+    first_rms = (min(val for _, val in steps) if objective == "rms"
+                 else rms_max(surrogate_j(z_fit, offset))[0])
 
     verified, vruns = [], []
     for k in range(1 + corrections):
         if k:
-            offset = jnp.asarray(verified[-1]["means"]) - surrogate_j(z_fit, jnp.zeros_like(offset))
+            offset = jnp.asarray(verified[-1]["means"]) - surrogate_j(z_fit, 0 * offset)
             z_fit, _ = minimise(z_fit, offset)
         point = values(z_fit)
         theta = tuple((n, point[n]) for n in params)
@@ -302,31 +302,29 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
         veps = np.array([_eps_value(r, eps_max) for r in vrows], float).reshape(
             len(verify_seeds), len(ratios))
         vmeans = veps.mean(axis=0)
+        v_rms, v_max = rms_max(vmeans)
         verified.append({"point": point,
                          "predicted": np.asarray(surrogate_j(z_fit, offset)).tolist(),
-                         "means": vmeans.tolist(),
-                         "rms": float(np.sqrt(np.mean((vmeans - tgt) ** 2))),
-                         "max_dev": float(np.abs(vmeans - tgt).max())})
+                         "means": vmeans.tolist(), "rms": v_rms, "max_dev": v_max})
         vruns.append((veps, vrows))
         if k < corrections and len({json.dumps(v["point"], sort_keys=True)
                                     for v in verified}) < len(verified):
             break  # the corrected minimum is a point verified already
     k_best = min(range(len(verified)),
                  key=lambda k: verified[k]["rms" if objective == "rms" else "max_dev"])
-    fitted = verified[k_best]["point"]
+    best = verified[k_best]
     veps, vrows = vruns[k_best]
     vmeans = veps.mean(axis=0)
-    dev = np.abs(vmeans - tgt)
     return EnsembleFit(
         params=params, base=base, grid=grid, ratios=ratios, targets=targets,
         map_seeds=[int(s) for s in map_seeds], verify_seeds=[int(s) for s in verify_seeds],
         eps_max=float(eps_max), map_means=means.reshape(shape + (len(ratios),)).tolist(),
-        map_rms=rms.reshape(shape).tolist(), grid_best=grid_best, fitted=fitted,
+        map_rms=rms.reshape(shape).tolist(), grid_best=grid_best, fitted=best["point"],
         surrogate_rms=first_rms,
         path={k: [p[k] for p in path] for k in path[0]},
         verify_eps=veps.tolist(), verify_means=vmeans.tolist(),
-        verify_rms=float(np.sqrt(np.mean((vmeans - tgt) ** 2))),
-        verify_max_dev=float(dev.max()), tol=float(tol), within_tol=bool(np.all(dev <= tol)),
+        verify_rms=best["rms"], verify_max_dev=best["max_dev"], tol=float(tol),
+        within_tol=bool(best["max_dev"] <= tol),
         increasing=bool(np.all(np.diff(vmeans[np.argsort(ratios)]) > 0)),
         diameter=float(np.mean([r["diameter"] for r in vrows])),
         objective=objective, verified=verified,
