@@ -34,8 +34,6 @@ How far each lever can go (``max_gain``):
   :func:`best_radius` locates the optimum as the root of ``e_rm`` by bisection in ``ln Rm``.
 """
 
-from __future__ import annotations
-
 import functools
 from typing import NamedTuple
 
