@@ -396,16 +396,15 @@ def _fanout(seeds, ratios, config, setup_kw, workers, table, group, progress, pr
     first = out[0]
     proto = {"plate_speed": first["plate_speed"], "check_every": first["check_every"],
              "dt": first["dt"]}
-    if not proxies:
-        values = {"eps_star": np.where(before, np.nan, col("eps_exact")),
-                  "seeped_before": before, "steps": col("steps", np.int64)}
-        return values, proto, int(n_dev)
-    steps = (col("n_relax", np.int64) + col("intervals", np.int64)) * col("check_every", np.int64)
-    values = {"eps_star": np.where(before, np.nan, col("eps_exact")),
-              "eps_proxy": np.where(before, np.nan, col("eps_event")),
-              "eps_margin": np.where(before, np.nan, col("eps_margin")),
-              "margin_max": np.where(before, np.nan, col("margin_max")),
-              "seeped_before": before, "steps": steps}
+    columns = {"eps_star": "eps_exact"}
+    if proxies:
+        columns.update(eps_proxy="eps_event", eps_margin="eps_margin", margin_max="margin_max")
+        steps = ((col("n_relax", np.int64) + col("intervals", np.int64))
+                 * col("check_every", np.int64))
+    else:
+        steps = col("steps", np.int64)
+    values = {name: np.where(before, np.nan, col(field)) for name, field in columns.items()}
+    values.update(seeped_before=before, steps=steps)
     return values, proto, int(n_dev)
 
 

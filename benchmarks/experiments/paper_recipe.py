@@ -4,10 +4,10 @@ and the ``paper`` recipe or for a variant given as CellConfig changes.
 
     python -m benchmarks.experiments.paper_recipe [--recipe paper] [--config '{"friction": 0.5}']
         [--theta '{"bond_rest": 0.04}'] [--seeds 0-7] [--ratios paper] [--workers 2]
-        [--out paper_recipe]
+        [--out paper_recipe] [--reuse paper_recipe,paper_recipe_heldout]
 
 Every run is appended to ``benchmarks/results/<out>/runs.jsonl`` (a killed run resumes: the runs
-already there are not repeated); writes ``benchmarks/results/<out>.json`` (per ratio: the
+already there, or in the folders of ``--reuse``, are not repeated); writes ``benchmarks/results/<out>.json`` (per ratio: the
 seed-mean ε*, its spread, the counts of runs that held or leaked before compression, the
 paper's value and the deviation; the rise at every step; D of the packings).
 """
@@ -135,6 +135,8 @@ def main(argv=None):
     ap.add_argument("--ratios", default="paper")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="paper_recipe")
+    ap.add_argument("--reuse", default="", help="other results folders whose runs count too "
+                    "(comma-separated names; e.g. a table of more seeds from two runs)")
     a = ap.parse_args(argv)
     changes, theta = json.loads(a.config), json.loads(a.theta)
     lo, _, hi = a.seeds.partition("-")
@@ -145,10 +147,11 @@ def main(argv=None):
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "runs.jsonl"
     done = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            row = json.loads(line)
-            done[row["key"]] = row
+    for runs in [RESULTS / n / "runs.jsonl" for n in a.reuse.split(",") if n] + [path]:
+        if runs.exists():
+            for line in runs.read_text().splitlines():
+                row = json.loads(line)
+                done[row["key"]] = row
     tasks = []
     for s in seeds:
         todo = [r for r in ratios if _key(a.recipe, changes, theta, s, r) not in done]

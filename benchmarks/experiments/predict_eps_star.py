@@ -234,6 +234,15 @@ def paper_recipe_group(rest_ratio, curve):
     return _group("paper recipe, seeds 0-7 (the drop's load path)", seeds, RATIOS, pred, exact)
 
 
+def _curve():
+    """The predictor over a vector of ratios, one compiled program (the groups' curve)."""
+    import jax
+
+    from jaxseep.cell.predict import predict_eps_star
+
+    return jax.jit(jax.vmap(predict_eps_star, in_axes=(None, 0)))
+
+
 def paper_only(rest_ratio):
     """The stored results with the ``paper_recipe`` group recomputed (the same predictor and
     rest ratio; the other groups and the timings kept, said in ``paper_recipe_refreshed``)."""
@@ -241,13 +250,12 @@ def paper_only(rest_ratio):
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks._common import machine, write_json
-    from jaxseep.cell.predict import predict_eps_star
 
     data = json.loads((RESULTS / f"{NAME}.json").read_text())
     if abs(float(data.get("rest_ratio", rest_ratio)) - rest_ratio) > 1e-12:
         raise SystemExit(f"--rest-ratio {rest_ratio} is not the stored run's "
                          f"{data['rest_ratio']}")
-    curve = jax.jit(jax.vmap(predict_eps_star, in_axes=(None, 0)))
+    curve = _curve()
     data["paper_recipe"] = paper_recipe_group(rest_ratio, curve)
     data["paper_recipe_refreshed"] = {
         "what": "the paper recipe's group recomputed alone after results/paper_recipe.json "
@@ -276,7 +284,7 @@ def predict_all(rest_ratio, heldout, do_calibrate):
     seeds = list(SHIPPED) + heldout
     all_ratios = jnp.asarray(RATIOS + BEYOND)
     rests, walls, pred, probe = {}, {}, {}, {}
-    curve = jax.jit(jax.vmap(predict_eps_star, in_axes=(None, 0)))
+    curve = _curve()
     for s in seeds:
         rests[s], walls[s] = rest_of(s, rest_ratio)
         eps = np.asarray(curve(rests[s], all_ratios))

@@ -307,8 +307,7 @@ def fit_table(params: Sequence[str] = ("k_cytoplasm", "bond_rest"), *,
                          "predicted": np.asarray(surrogate_j(z_fit, offset)).tolist(),
                          "means": vmeans.tolist(), "rms": v_rms, "max_dev": v_max})
         vruns.append((veps, vrows))
-        if k < corrections and len({json.dumps(v["point"], sort_keys=True)
-                                    for v in verified}) < len(verified):
+        if k < corrections and point in [v["point"] for v in verified[:-1]]:
             break  # the corrected minimum is a point verified already
     k_best = min(range(len(verified)),
                  key=lambda k: verified[k]["rms" if objective == "rms" else "max_dev"])
